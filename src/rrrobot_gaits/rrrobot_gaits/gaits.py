@@ -1,0 +1,336 @@
+"""Leg reference trajectories phi(t), phi_dot(t), phi_ddot(t) for the paper's gaits.
+
+Time is an argument: ``reference(t)`` takes seconds since the gait started. Every gait starts
+at rest at its :attr:`Gait.start_pose`; a gait run for a finite number of ``cycles`` ends at
+rest at its start pose and holds it.
+
+Square gaits (Sec. 2.3 Table 2, Figs. 10, 13, 15) are four back-to-back 1 s cubic moves with
+zero end velocity: first leg start -> extreme, second leg start -> extreme, first leg back,
+second leg back; while one leg moves the other dwells. Gait 3 (Table 3) is
+phi_i = gamma_i + e(t) a sin(omega t + beta_i) with an envelope e that ramps 0 -> 1 over
+``ramp_time`` (and back to 0 after the last cycle) with zero rate and acceleration at both
+ends, so the legs leave and return to the start pose from rest.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from dataclasses import dataclass, field, replace
+
+HALF_PI = math.pi / 2
+QUARTER_PI = math.pi / 4
+
+
+class GaitError(ValueError):
+    """An unknown gait name or an out-of-range gait parameter."""
+
+
+@dataclass(frozen=True)
+class LegReference:
+    """Reference for both legs: angles (rad), rates (rad/s), accelerations (rad/s^2)."""
+
+    position: tuple[float, float]
+    velocity: tuple[float, float] = (0.0, 0.0)
+    acceleration: tuple[float, float] = (0.0, 0.0)
+
+
+def _check_cycles(cycles: int) -> int:
+    if not isinstance(cycles, int) or cycles < 0:
+        raise GaitError(f"cycles must be an integer >= 0 (0 = forever), got {cycles!r}")
+    return cycles
+
+
+def cubic_move(start: float, end: float, u: float, duration: float) -> tuple[float, float, float]:
+    """Cubic rest-to-rest move at normalized time u in [0, 1] lasting ``duration`` s."""
+    u = min(max(u, 0.0), 1.0)
+    delta = end - start
+    return (
+        start + delta * (3.0 * u * u - 2.0 * u**3),
+        delta * (6.0 * u - 6.0 * u * u) / duration,
+        delta * (6.0 - 12.0 * u) / duration**2,
+    )
+
+
+def quintic_ramp(u: float) -> tuple[float, float, float]:
+    """Smooth step 10u^3 - 15u^4 + 6u^5 and its first two derivatives in u (clamped)."""
+    if u <= 0.0:
+        return (0.0, 0.0, 0.0)
+    if u >= 1.0:
+        return (1.0, 0.0, 0.0)
+    return (
+        u**3 * (10.0 - 15.0 * u + 6.0 * u * u),
+        30.0 * u * u * (1.0 - u) ** 2,
+        60.0 * u * (1.0 - u) * (1.0 - 2.0 * u),
+    )
+
+
+class Gait(ABC):
+    """A leg reference generator. ``cycles`` = 0 runs forever."""
+
+    name: str
+    start_pose: tuple[float, float]
+    cycles: int = 0
+
+    @property
+    @abstractmethod
+    def period(self) -> float | None:
+        """Duration of one cycle, s (None for gaits without cycles)."""
+
+    @property
+    def duration(self) -> float | None:
+        """Time after which the legs rest at the start pose, s (None = never)."""
+        if self.cycles == 0 or self.period is None:
+            return None
+        return self.cycles * self.period
+
+    @abstractmethod
+    def reference(self, t: float) -> LegReference:
+        """The reference at ``t`` s since the gait started."""
+
+
+@dataclass(frozen=True)
+class SquareGait(Gait):
+    """Smoothed square wave between ``start`` and ``extreme`` for both legs.
+
+    Parameters
+    ----------
+    name:
+        Contract name of the gait.
+    start, extreme:
+        The two leg angles the square wave moves between, rad.
+    first_leg:
+        1 or 2: the leg that moves first.
+    move_time:
+        Duration of each of the four moves of a cycle, s.
+    cycles:
+        Number of cycles, 0 = forever.
+    """
+
+    name: str
+    start: float
+    extreme: float
+    first_leg: int = 1
+    move_time: float = 1.0
+    cycles: int = 0
+
+    def __post_init__(self) -> None:
+        if self.first_leg not in (1, 2):
+            raise GaitError(f"first_leg must be 1 or 2, got {self.first_leg}")
+        if not (math.isfinite(self.move_time) and self.move_time > 0.0):
+            raise GaitError(f"move_time must be > 0 s, got {self.move_time}")
+        _check_cycles(self.cycles)
+
+    @property
+    def start_pose(self) -> tuple[float, float]:  # type: ignore[override]
+        return (self.start, self.start)
+
+    @property
+    def period(self) -> float:
+        return 4.0 * self.move_time
+
+    def reference(self, t: float) -> LegReference:
+        duration = self.duration
+        if t <= 0.0 or (duration is not None and t >= duration):
+            return LegReference(self.start_pose)
+        local = math.fmod(t, self.period)
+        phase = min(int(local // self.move_time), 3)
+        u = (local - phase * self.move_time) / self.move_time
+        # Phases 0 and 2 move the first leg out and back, 1 and 3 the second leg; the resting
+        # leg is out at the extreme only in the phase right after its own outbound move.
+        moving_first = phase in (0, 2)
+        outbound = phase in (0, 1)
+        a, b = (self.start, self.extreme) if outbound else (self.extreme, self.start)
+        pos, vel, acc = cubic_move(a, b, u, self.move_time)
+        first_rest = self.extreme if phase == 1 else self.start
+        second_rest = self.extreme if phase == 2 else self.start
+        if moving_first:
+            first = (pos, vel, acc)
+            second = (second_rest, 0.0, 0.0)
+        else:
+            first = (first_rest, 0.0, 0.0)
+            second = (pos, vel, acc)
+        leg1, leg2 = (first, second) if self.first_leg == 1 else (second, first)
+        return LegReference((leg1[0], leg2[0]), (leg1[1], leg2[1]), (leg1[2], leg2[2]))
+
+
+@dataclass(frozen=True)
+class SinusoidGait(Gait):
+    """Gait 3 (Table 3): phi_i = offset_i + e(t) amplitude sin(frequency t + phase_i).
+
+    Parameters
+    ----------
+    amplitude:
+        a, rad (same for both legs, as in Table 3).
+    frequency:
+        omega, rad/s.
+    phase:
+        (beta_1, beta_2), rad.
+    offset:
+        (gamma_1, gamma_2), rad: the start ("home") pose.
+    ramp_time:
+        Envelope ramp duration at the start (and at the end of a finite run), s.
+    cycles:
+        Number of periods 2 pi / omega before ramping down, 0 = forever.
+    """
+
+    name: str = "gait3"
+    amplitude: float = math.pi / 8
+    frequency: float = 5.0
+    phase: tuple[float, float] = (0.0, HALF_PI)
+    offset: tuple[float, float] = (0.0, HALF_PI)
+    ramp_time: float = 1.0
+    cycles: int = 0
+
+    def __post_init__(self) -> None:
+        values = (self.amplitude, self.frequency, *self.phase, *self.offset, self.ramp_time)
+        if not all(math.isfinite(v) for v in values):
+            raise GaitError("gait3 parameters must be finite")
+        if not 0.0 <= self.amplitude <= math.pi:
+            raise GaitError(f"amplitude must be in [0, pi] rad, got {self.amplitude}")
+        if self.frequency <= 0.0:
+            raise GaitError(f"frequency must be > 0 rad/s, got {self.frequency}")
+        if self.ramp_time <= 0.0:
+            raise GaitError(f"ramp_time must be > 0 s, got {self.ramp_time}")
+        if len(self.phase) != 2 or len(self.offset) != 2:
+            raise GaitError("phase and offset need one value per leg")
+        _check_cycles(self.cycles)
+
+    @property
+    def start_pose(self) -> tuple[float, float]:  # type: ignore[override]
+        return (self.offset[0], self.offset[1])
+
+    @property
+    def period(self) -> float:
+        return 2.0 * math.pi / self.frequency
+
+    @property
+    def duration(self) -> float | None:
+        return None if self.cycles == 0 else self.cycles * self.period + self.ramp_time
+
+    def envelope(self, t: float) -> tuple[float, float, float]:
+        """e(t), e_dot(t), e_ddot(t): ramp up from 0, and down after the last cycle."""
+        r = self.ramp_time
+        if self.cycles and t > self.cycles * self.period:
+            e, de, dde = quintic_ramp((t - self.cycles * self.period) / r)
+            return (1.0 - e, -de / r, -dde / r**2)
+        e, de, dde = quintic_ramp(t / r)
+        return (e, de / r, dde / r**2)
+
+    def reference(self, t: float) -> LegReference:
+        if t <= 0.0:
+            return LegReference(self.start_pose)
+        e, de, dde = self.envelope(t)
+        a, w = self.amplitude, self.frequency
+        legs = []
+        for beta, gamma in zip(self.phase, self.offset, strict=True):
+            s, c = math.sin(w * t + beta), math.cos(w * t + beta)
+            legs.append((
+                gamma + e * a * s,
+                de * a * s + e * a * w * c,
+                dde * a * s + 2.0 * de * a * w * c - e * a * w * w * s,
+            ))
+        return LegReference(
+            (legs[0][0], legs[1][0]), (legs[0][1], legs[1][1]), (legs[0][2], legs[1][2])
+        )
+
+
+@dataclass(frozen=True)
+class HoldGait(Gait):
+    """Keep the legs at ``pose`` (the pose they had when the gait was selected)."""
+
+    pose: tuple[float, float] = (0.0, 0.0)
+    name: str = "hold"
+    cycles: int = 0
+
+    @property
+    def start_pose(self) -> tuple[float, float]:  # type: ignore[override]
+        return self.pose
+
+    @property
+    def period(self) -> None:
+        return None
+
+    def reference(self, t: float) -> LegReference:
+        return LegReference(self.pose)
+
+
+@dataclass(frozen=True)
+class TransitionMove:
+    """Rest-to-rest cubic move of both legs together from one pose to another."""
+
+    start: tuple[float, float]
+    end: tuple[float, float]
+    duration: float
+
+    def reference(self, t: float) -> LegReference:
+        u = t / self.duration
+        m1 = cubic_move(self.start[0], self.end[0], u, self.duration)
+        m2 = cubic_move(self.start[1], self.end[1], u, self.duration)
+        return LegReference((m1[0], m2[0]), (m1[1], m2[1]), (m1[2], m2[2]))
+
+
+def transition_time(start: Sequence[float], end: Sequence[float], max_rate: float = 1.0) -> float:
+    """Duration of a cubic move whose peak rate (1.5 x mean) is at most ``max_rate`` rad/s."""
+    distance = max(abs(e - s) for s, e in zip(start, end, strict=True))
+    return max(0.0, 1.5 * distance / max_rate)
+
+
+@dataclass(frozen=True)
+class SequenceGait(Gait):
+    """Gaits run one after another, joined by rest-to-rest moves between their start poses.
+
+    Each segment is (gait, cycles). The joining moves go both legs together along a straight
+    line in shape space and the sequence returns along the same lines, so in the yaw model
+    (where net yaw is a line integral over the shape path) they add nothing net.
+    """
+
+    name: str
+    segments: tuple[tuple[Gait, int], ...]
+    cycles: int = 0
+    _timeline: tuple[tuple[float, Gait | TransitionMove], ...] = field(init=False, repr=False)
+    _period: float = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.segments:
+            raise GaitError("a sequence needs at least one segment")
+        _check_cycles(self.cycles)
+        timeline: list[tuple[float, Gait | TransitionMove]] = []
+        t = 0.0
+        pose = self.segments[0][0].start_pose
+        for gait, count in (*self.segments, (self.segments[0][0], 0)):
+            if gait.start_pose != pose:
+                move = TransitionMove(pose, gait.start_pose, transition_time(pose, gait.start_pose))
+                timeline.append((t, move))
+                t += move.duration
+            if count == 0:
+                break
+            if gait.period is None:
+                raise GaitError(f"gait {gait.name!r} has no cycles and cannot be sequenced")
+            segment = replace(gait, cycles=count)  # type: ignore[type-var]
+            timeline.append((t, segment))
+            t += segment.duration or 0.0
+            pose = gait.start_pose
+        object.__setattr__(self, "_timeline", tuple(timeline))
+        object.__setattr__(self, "_period", t)
+
+    @property
+    def start_pose(self) -> tuple[float, float]:  # type: ignore[override]
+        return self.segments[0][0].start_pose
+
+    @property
+    def period(self) -> float:
+        return self._period
+
+    def reference(self, t: float) -> LegReference:
+        duration = self.duration
+        if t <= 0.0 or (duration is not None and t >= duration):
+            return LegReference(self.start_pose)
+        local = math.fmod(t, self._period)
+        begin, piece = self._timeline[0]
+        for entry_begin, entry in self._timeline:
+            if entry_begin > local:
+                break
+            begin, piece = entry_begin, entry
+        return piece.reference(local - begin)

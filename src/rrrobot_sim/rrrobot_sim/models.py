@@ -1,0 +1,153 @@
+"""The yaw and roll-yaw models of RRRobot: M(q) q_ddot + h(q, q_dot) = Q.
+
+The equations come from ``_generated_dynamics`` (Lagrange on the point-mass kinetic energy,
+see ``tools/generate_dynamics.py``). Generalized coordinates, in order:
+
+- ``yaw``: (yaw, phi1, phi2); the body turns about a pin at B with the world z axis.
+- ``roll_yaw``: (roll, yaw, phi1, phi2); a universal joint at B, R = Rz(yaw) Rx(roll).
+
+Generalized forces are Q = (-c_roll roll_rate, -c_yaw yaw_rate, tau1, tau2): the legs are
+the only actuated joints. The leg block of M is m_l l^2 times the identity (the derivation
+shows it; the tests check it), which lets the generated acceleration solve M by a Schur
+complement on the body block with plain float arithmetic, the integrator's hot path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rrrobot_sim import _generated_dynamics as gen
+from rrrobot_sim.parameters import ParameterError, RobotParameters
+
+MODEL_NAMES = ("yaw", "roll_yaw")
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    name: str
+    coordinates: tuple[str, ...]
+    mass_matrix: Callable[..., tuple[float, ...]]
+    bias: Callable[..., tuple[float, ...]]
+    acceleration_factory: Callable[..., Callable[..., tuple[float, ...]]]
+    rk4_factory: Callable[..., Callable[..., tuple[float, ...]]]
+
+
+_SPECS = {
+    "yaw": ModelSpec(
+        "yaw", ("yaw", "phi1", "phi2"),
+        gen.yaw_mass_matrix, gen.yaw_bias, gen.yaw_acceleration_function, gen.yaw_rk4_function,
+    ),
+    "roll_yaw": ModelSpec(
+        "roll_yaw", ("roll", "yaw", "phi1", "phi2"),
+        gen.roll_yaw_mass_matrix, gen.roll_yaw_bias,
+        gen.roll_yaw_acceleration_function, gen.roll_yaw_rk4_function,
+    ),
+}
+
+
+class Model:
+    """One of the paper's constrained models with fixed parameters.
+
+    Parameters
+    ----------
+    name:
+        ``"yaw"`` or ``"roll_yaw"``.
+    parameters:
+        Masses, lengths and damping.
+    """
+
+    def __init__(self, name: str, parameters: RobotParameters | None = None) -> None:
+        if name not in _SPECS:
+            raise ParameterError(f"unknown model {name!r}; valid models: {', '.join(MODEL_NAMES)}")
+        self.spec = _SPECS[name]
+        self.name = name
+        self.parameters = parameters or RobotParameters()
+        p = self.parameters
+        self._mass_args = (p.body_mass, p.leg_mass, p.leg_length, p.hip_offset)
+        self.dof = len(self.spec.coordinates)
+        self.body_dof = self.dof - 2
+        self._has_roll = name == "roll_yaw"
+        damping = (p.roll_damping, p.yaw_damping) if self._has_roll else (p.yaw_damping,)
+        self.acceleration_function = self.spec.acceleration_factory(*self._mass_args, *damping)
+        """q_ddot(*q, *q_dot, tau1, tau2): the integrator's hot path, plain floats."""
+        self.rk4_steps = self.spec.rk4_factory(self.acceleration_function)
+        """rk4_steps(x, tau1, tau2, h, count) -> x after ``count`` RK4 steps of ``h`` s."""
+
+    # -- matrix form, for analysis and tests -------------------------------------------------
+
+    def mass_matrix(self, q: Sequence[float]) -> FloatArray:
+        """M(q), kg m^2 (symmetric positive definite)."""
+        values = self.spec.mass_matrix(*q, *self._mass_args)
+        return np.array(values, dtype=float).reshape(self.dof, self.dof)
+
+    def bias(self, q: Sequence[float], qd: Sequence[float]) -> FloatArray:
+        """h(q, q_dot) = C(q, q_dot) q_dot, the Coriolis and centrifugal terms, N m."""
+        return np.array(self.spec.bias(*q, *qd, *self._mass_args), dtype=float)
+
+    def generalized_forces(self, qd: Sequence[float], torques: Sequence[float]) -> FloatArray:
+        """Q: damping on the passive body joints, motor torques on the legs."""
+        p = self.parameters
+        body = [-p.yaw_damping * qd[0]] if not self._has_roll else [
+            -p.roll_damping * qd[0], -p.yaw_damping * qd[1]]
+        return np.array([*body, torques[0], torques[1]], dtype=float)
+
+    def kinetic_energy(self, q: Sequence[float], qd: Sequence[float]) -> float:
+        """T = 1/2 q_dot^T M q_dot, J (the only energy: there is no gravity in these models)."""
+        v = np.asarray(qd, dtype=float)
+        return 0.5 * float(v @ self.mass_matrix(q) @ v)
+
+    def yaw_momentum(self, q: Sequence[float], qd: Sequence[float]) -> float:
+        """p_yaw = dT/d(yaw_rate): angular momentum about the world z axis through B, N m s.
+
+        Yaw is cyclic and unactuated, so p_yaw is conserved without yaw damping.
+        """
+        row = self.body_dof - 1
+        return float(self.mass_matrix(q)[row] @ np.asarray(qd, dtype=float))
+
+    # -- fast path for the integrator --------------------------------------------------------
+
+    def acceleration(
+        self, q: Sequence[float], qd: Sequence[float], tau1: float, tau2: float
+    ) -> tuple[float, ...]:
+        """q_ddot for joint torques (tau1, tau2), N m."""
+        return self.acceleration_function(*q, *qd, tau1, tau2)
+
+    # -- attitude ----------------------------------------------------------------------------
+
+    def roll_yaw(self, q: Sequence[float]) -> tuple[float, float]:
+        """(roll, yaw) of the body, rad."""
+        return (q[0], q[1]) if self._has_roll else (0.0, q[0])
+
+    def roll_yaw_rates(self, qd: Sequence[float]) -> tuple[float, float]:
+        return (qd[0], qd[1]) if self._has_roll else (0.0, qd[0])
+
+    def legs(self, x: Sequence[float]) -> tuple[float, float]:
+        """The two leg entries of a coordinate-ordered vector (angles, rates or accelerations)."""
+        return (x[self.body_dof], x[self.body_dof + 1])
+
+
+def body_angular_velocity(
+    roll: float, roll_rate: float, yaw_rate: float
+) -> tuple[float, float, float]:
+    """Angular velocity of R = Rz(yaw) Rx(roll) in the body frame (base_link), rad/s."""
+    return (roll_rate, yaw_rate * math.sin(roll), yaw_rate * math.cos(roll))
+
+
+def attitude_quaternion(roll: float, yaw: float, pitch: float = 0.0) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    )

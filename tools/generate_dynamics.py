@@ -1,0 +1,260 @@
+#!/usr/bin/env python3
+"""Derive the RRRobot yaw and roll-yaw equations of motion with SymPy and emit Python code.
+
+The derivation follows DESIGN.md's geometry, not the paper's printed matrices (which carry
+typos): point masses ``m_m`` at the body centre B and at (0, +-b, 0); leg masses ``m_l`` at
+hip + l (cos phi, 0, sin phi) with the hips at (0, +-b, 0); attitude R = Rz(yaw) Rx(roll).
+The body-frame angular velocity of R is (roll_rate, yaw_rate sin roll, yaw_rate cos roll).
+
+From the kinetic energy T = 1/2 q_dot^T M(q) q_dot, Lagrange's equations give
+M(q) q_ddot + h(q, q_dot) = Q with h = M_dot q_dot - dT/dq. The emitted module holds, per
+model, ``mass_matrix`` (row-major tuple) and ``bias`` (the vector h), as straight-line float
+code after common-subexpression elimination, because the integrator calls them hundreds of
+thousands of times per run and NumPy's per-call overhead would dominate.
+
+Usage: ``python tools/generate_dynamics.py > src/rrrobot_sim/rrrobot_sim/_generated_dynamics.py``
+(``--check`` compares instead of printing; the test suite runs the same comparison).
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+
+import sympy as sp
+
+OUTPUT = (
+    pathlib.Path(__file__).resolve().parents[1]
+    / "src/rrrobot_sim/rrrobot_sim/_generated_dynamics.py"
+)
+
+m_m, m_l, l, b = sp.symbols("body_mass leg_mass leg_length hip_offset", positive=True)
+
+
+def kinetic_energy(q: list[sp.Symbol], qd: list[sp.Symbol], with_roll: bool) -> sp.Expr:
+    """Kinetic energy of the point-mass model, expressed in the body frame."""
+    if with_roll:
+        roll, _yaw, phi1, phi2 = q
+        roll_rate, yaw_rate, phi1_rate, phi2_rate = qd
+    else:
+        roll, roll_rate = sp.Integer(0), sp.Integer(0)
+        _yaw, phi1, phi2 = q
+        yaw_rate, phi1_rate, phi2_rate = qd
+    omega = sp.Matrix([roll_rate, yaw_rate * sp.sin(roll), yaw_rate * sp.cos(roll)])
+
+    def point(mass: sp.Expr, position: sp.Matrix, rate: sp.Matrix) -> sp.Expr:
+        velocity = omega.cross(position) + rate
+        return sp.Rational(1, 2) * mass * (velocity.T * velocity)[0, 0]
+
+    zero = sp.zeros(3, 1)
+    energy = point(m_m, sp.Matrix([0, b, 0]), zero) + point(m_m, sp.Matrix([0, -b, 0]), zero)
+    for phi, phi_rate, side in ((phi1, phi1_rate, 1), (phi2, phi2_rate, -1)):
+        leg = sp.Matrix([l * sp.cos(phi), side * b, l * sp.sin(phi)])
+        leg_rate = sp.Matrix([-l * sp.sin(phi), 0, l * sp.cos(phi)]) * phi_rate
+        energy += point(m_l, leg, leg_rate)
+    return sp.expand(energy)
+
+
+def equations(with_roll: bool) -> tuple[list[sp.Symbol], list[sp.Symbol], sp.Matrix, sp.Matrix]:
+    """Return (q, q_dot, M, h) for one model."""
+    names = ["roll", "yaw", "phi1", "phi2"] if with_roll else ["yaw", "phi1", "phi2"]
+    q = list(sp.symbols(names))
+    qd = list(sp.symbols([f"{n}_rate" for n in names]))
+    energy = kinetic_energy(q, qd, with_roll)
+    mass = sp.hessian(energy, qd).applyfunc(sp.trigsimp)
+    momentum = mass * sp.Matrix(qd)
+    mass_rate_times_qd = sp.Matrix(
+        [sum(sp.diff(momentum[i], qj) * qdj for qj, qdj in zip(q, qd, strict=True))
+         for i in range(len(q))]
+    )
+    grad_energy = sp.Matrix([sp.diff(energy, qi) for qi in q])
+    bias = (mass_rate_times_qd - grad_energy).applyfunc(sp.expand)
+    return q, qd, mass, bias
+
+
+SOLVE = {
+    # Schur complement on the body block; the leg block of M is leg_inertia * I (checked by
+    # rrrobot_sim.models.Model and by the tests). f = Q - h is the net generalized force.
+    "yaw": """\
+    f0 = -yaw_damping * yaw_rate - h0
+    f1 = tau1 - h1
+    f2 = tau2 - h2
+    a0 = (f0 - (m1 * f1 + m2 * f2) * inv_d) / (m0 - (m1 * m1 + m2 * m2) * inv_d)
+    return (a0, (f1 - m1 * a0) * inv_d, (f2 - m2 * a0) * inv_d)""",
+    "roll_yaw": """\
+    f0 = -roll_damping * roll_rate - h0
+    f1 = -yaw_damping * yaw_rate - h1
+    f2 = tau1 - h2
+    f3 = tau2 - h3
+    s00 = m0 - (m2 * m2 + m3 * m3) * inv_d
+    s01 = m1 - (m2 * m6 + m3 * m7) * inv_d
+    s11 = m5 - (m6 * m6 + m7 * m7) * inv_d
+    r0 = f0 - (m2 * f2 + m3 * f3) * inv_d
+    r1 = f1 - (m6 * f2 + m7 * f3) * inv_d
+    det = s00 * s11 - s01 * s01
+    a0 = (s11 * r0 - s01 * r1) / det
+    a1 = (s00 * r1 - s01 * r0) / det
+    return (a0, a1, (f2 - m2 * a0 - m6 * a1) * inv_d, (f3 - m3 * a0 - m7 * a1) * inv_d)""",
+}
+
+PARAMETERS = "body_mass, leg_mass, leg_length, hip_offset"
+
+
+def straight_line(outputs: list[sp.Expr], names: list[str], indent: str) -> list[str]:
+    """Assignments computing ``outputs`` into ``names`` after common-subexpression elimination."""
+    replacements, reduced = sp.cse(outputs, symbols=sp.numbered_symbols("x"), optimizations="basic")
+    lines = [f"{indent}{symbol} = {sp.pycode(expression)}" for symbol, expression in replacements]
+    lines += [f"{indent}{name} = {sp.pycode(out)}" for name, out in zip(names, reduced, strict=True)]
+    return [line.replace("math.", "") for line in lines]
+
+
+def hoist_parameters(
+    outputs: list[sp.Expr], q: list[sp.Symbol], qd: list[sp.Symbol]
+) -> tuple[list[sp.Expr], list[tuple[sp.Symbol, sp.Expr]], list[tuple[sp.Symbol, sp.Expr]]]:
+    """Rewrite outputs as polynomials in sin/cos of the angles and the rates.
+
+    Each distinct parameter-only coefficient becomes a constant ``k<i>``, computed once when
+    the acceleration function is built instead of on every call.
+    """
+    angles = [a for a in q if str(a) != "yaw"]
+    trig = {}
+    for angle in angles:
+        trig[sp.sin(angle)] = sp.Symbol(f"s_{angle}")
+        trig[sp.cos(angle)] = sp.Symbol(f"c_{angle}")
+    gens = [*trig.values(), *qd]
+    constants: dict[sp.Expr, sp.Symbol] = {}
+    rewritten = []
+    for expr in outputs:
+        poly = sp.Poly(sp.expand(sp.expand_trig(expr).subs(trig)), *gens)
+        total = sp.Integer(0)
+        for monomial, coeff in poly.terms():
+            coeff = sp.factor(coeff)
+            sign = 1
+            if coeff.could_extract_minus_sign():
+                coeff, sign = -coeff, -1
+            if coeff.is_number:
+                key = coeff
+            else:
+                key = constants.setdefault(coeff, sp.Symbol(f"k{len(constants)}"))
+            total += sign * key * sp.prod(g**e for g, e in zip(gens, monomial, strict=True))
+        rewritten.append(total)
+    trig_definitions = [(symbol, function) for function, symbol in trig.items()]
+    hoisted = [(symbol, coeff) for coeff, symbol in constants.items()]
+    return rewritten, hoisted, trig_definitions
+
+
+def emit_model(model: str, with_roll: bool) -> str:
+    q, qd, mass, bias = equations(with_roll)
+    n = len(q)
+    mass_entries = [mass[i, j] for i in range(n) for j in range(n)]
+    m_names = [f"m{k}" for k in range(n * n)]
+    h_names = [f"h{k}" for k in range(n)]
+    state = ", ".join(str(s) for s in q + qd)
+    damping = "roll_damping, yaw_damping" if with_roll else "yaw_damping"
+    needed = [0, 1, 2, 3, 5, 6, 7] if with_roll else [0, 1, 2]
+    fast_outputs, constants, trig = hoist_parameters(
+        [mass_entries[k] for k in needed] + list(bias), q, qd)
+    out = [
+        f"def {model}_mass_matrix({', '.join(map(str, q))}, {PARAMETERS}):",
+        f'    """Mass matrix M(q) of the {model} model, row-major {n}x{n}, kg m^2."""',
+        *straight_line(mass_entries, m_names, "    "),
+        f"    return ({', '.join(m_names)})",
+        "",
+        "",
+        f"def {model}_bias({state}, {PARAMETERS}):",
+        f'    """h(q, q_dot) = C(q, q_dot) q_dot of the {model} model, N m."""',
+        *straight_line(list(bias), h_names, "    "),
+        f"    return ({', '.join(h_names)})",
+        "",
+        "",
+        f"def {model}_acceleration_function({PARAMETERS}, {damping}):",
+        f'    """q_ddot(q, q_dot, tau1, tau2) of the {model} model for fixed parameters."""',
+        "    inv_d = 1.0 / (leg_mass * leg_length**2)",
+        *(f"    {s} = {sp.pycode(e)}" for s, e in constants),
+        "",
+        f"    def acceleration({state}, tau1, tau2):",
+        *(f"        {s} = {sp.pycode(e).replace('math.', '')}" for s, e in trig),
+        *straight_line(fast_outputs, [m_names[k] for k in needed] + h_names, "        "),
+        *("    " + line for line in SOLVE[model].splitlines()),
+        "",
+        "    return acceleration",
+    ]
+    return "\n".join(out)
+
+
+def emit_rk4(model: str, names: list[str]) -> str:
+    """Unrolled fixed-step RK4 over scalars: list arithmetic would cost as much as the model."""
+    rates = [f"{n}_rate" for n in names]
+    indent = " " * 12
+
+    def call(suffix: str) -> str:
+        args = ", ".join([n + suffix for n in names] + [r + suffix for r in rates])
+        return f"acceleration({args}, tau1, tau2)"
+
+    def stage(tag: str, factor: str, rate_suffix: str, accel: str) -> list[str]:
+        lines = [f"{indent}{n}_{tag} = {n} + {factor} * {r}{rate_suffix}" for n, r in zip(names, rates)]
+        lines += [f"{indent}{r}_{tag} = {r} + {factor} * {accel}[{i}]" for i, r in enumerate(rates)]
+        return lines
+
+    out = [
+        f"def {model}_rk4_function(acceleration):",
+        f'    """steps(x, tau1, tau2, h, count): ``count`` RK4 steps of the {model} model."""',
+        "",
+        "    def steps(x, tau1, tau2, h, count):",
+        f"        {', '.join(names + rates)} = x",
+        "        half = 0.5 * h",
+        "        sixth = h / 6.0",
+        "        for _ in range(count):",
+        f"{indent}a1 = {call('')}",
+        *stage("2", "half", "", "a1"),
+        f"{indent}a2 = {call('_2')}",
+        *stage("3", "half", "_2", "a2"),
+        f"{indent}a3 = {call('_3')}",
+        *stage("4", "h", "_3", "a3"),
+        f"{indent}a4 = {call('_4')}",
+        *(f"{indent}{n} += sixth * ({r} + 2.0 * ({r}_2 + {r}_3) + {r}_4)" for n, r in zip(names, rates)),
+        *(f"{indent}{r} += sixth * (a1[{i}] + 2.0 * (a2[{i}] + a3[{i}]) + a4[{i}])" for i, r in enumerate(rates)),
+        f"        return ({', '.join(names + rates)})",
+        "",
+        "    return steps",
+    ]
+    return "\n".join(out)
+
+
+def generate() -> str:
+    header = [
+        "# Generated by tools/generate_dynamics.py from the point-mass kinetic energy. Do not edit:",
+        "# change the generator and regenerate; tests/test_generated_dynamics.py checks they agree.",
+        "# ruff: noqa",
+        "# mypy: ignore-errors",
+        "from math import cos, sin",
+    ]
+    blocks = []
+    for model, with_roll in (("yaw", False), ("roll_yaw", True)):
+        blocks.append(emit_model(model, with_roll))
+        names = ["roll", "yaw", "phi1", "phi2"] if with_roll else ["yaw", "phi1", "phi2"]
+        blocks.append(emit_rk4(model, names))
+    return "\n".join(header) + "\n\n\n" + "\n\n\n".join(blocks) + "\n"
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="fail if the committed file differs")
+    parser.add_argument("--write", action="store_true", help=f"write {OUTPUT}")
+    args = parser.parse_args()
+    code = generate()
+    if args.check:
+        if OUTPUT.read_text() != code:
+            print(f"{OUTPUT} is stale: run tools/generate_dynamics.py --write", file=sys.stderr)
+            return 1
+        return 0
+    if args.write:
+        OUTPUT.write_text(code)
+    else:
+        sys.stdout.write(code)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
