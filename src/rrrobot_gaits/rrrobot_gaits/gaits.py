@@ -19,6 +19,8 @@ from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
+from rrrobot_msgs_py.names import GAIT_NAMES
+
 HALF_PI = math.pi / 2
 QUARTER_PI = math.pi / 4
 
@@ -334,3 +336,91 @@ class SequenceGait(Gait):
                 break
             begin, piece = entry_begin, entry
         return piece.reference(local - begin)
+
+
+# -- the contract's gait names ---------------------------------------------------------------
+
+SQUARE_GAITS = {
+    # name: (start, extreme, first leg)
+    "yaw_bracket": (0.0, HALF_PI, 1),
+    "gait1": (0.0, QUARTER_PI, 1),
+    "gait1_prime": (0.0, QUARTER_PI, 2),
+    "gait2": (HALF_PI, math.pi, 1),
+    "gait2_prime": (math.pi, HALF_PI, 1),
+}
+if set(GAIT_NAMES) != {*SQUARE_GAITS, "gait3", "translate", "hold", "manual"}:
+    raise ImportError("rrrobot_gaits.make_gait and the contract's GAIT_NAMES disagree")
+
+TRANSLATE_ROUNDS = 3
+"""Rounds per Table-1 phase of :func:`translate_gait`; each round is two bracket cycles."""
+
+
+def bracket(first_leg: int, extreme: float) -> SquareGait:
+    """A Lie-bracket square gait from (0, 0): legs 0 <-> ``extreme`` with ``first_leg`` first."""
+    return SquareGait(f"bracket_leg{first_leg}_{extreme:+.3f}", 0.0, extreme, first_leg)
+
+
+def translate_gait(cycles: int = 0) -> SequenceGait:
+    """The roll/yaw sequence of Table 1 (+roll, +yaw, -roll, -yaw), from yaw_bracket variants.
+
+    The model has two reflection symmetries (no gravity): y -> -y swaps the legs and negates
+    roll and yaw; z -> -z maps phi -> -phi and negates roll only. So if ``yaw_bracket`` (leg 1
+    first, 0 <-> pi/2) yields (r, y) per cycle, its mirror images yield (-r, -y), (-r, y) and
+    (r, -y), and pairing cycles cancels one component to first order:
+
+    - +roll: bracket(leg 1, +pi/2) then bracket(leg 2, -pi/2)  -> (2r, 0)
+    - +yaw:  bracket(leg 2, +pi/2) then bracket(leg 2, -pi/2)  -> (0, -2y)
+    - -roll: bracket(leg 2, +pi/2) then bracket(leg 1, -pi/2)  -> (-2r, 0)
+    - -yaw:  bracket(leg 1, +pi/2) then bracket(leg 1, -pi/2)  -> (0, 2y)
+
+    The signs hold for DESIGN.md's conventions, where r > 0 and y < 0 (see
+    docs/paper-reproduction.md). All four pairs start and end at (0, 0) at rest, so no joining
+    moves are needed. Each phase repeats its pair ``TRANSLATE_ROUNDS`` times.
+    """
+    up1, down1 = bracket(1, HALF_PI), bracket(1, -HALF_PI)
+    up2, down2 = bracket(2, HALF_PI), bracket(2, -HALF_PI)
+    phases = ((up1, down2), (up2, down2), (up2, down1), (up1, down1))
+    segments = tuple((gait, 1) for pair in phases for _ in range(TRANSLATE_ROUNDS) for gait in pair)
+    return SequenceGait("translate", segments, cycles=cycles)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Gait3Settings:
+    """Gait 3 parameters (Table 3 defaults), as the ``gait3`` ROS parameters set them."""
+
+    amplitude: float = math.pi / 8
+    frequency: float = 5.0
+    phase: tuple[float, float] = (0.0, HALF_PI)
+    offset: tuple[float, float] = (0.0, HALF_PI)
+    ramp_time: float = 1.0
+
+
+def make_gait(
+    name: str,
+    *,
+    cycles: int = 0,
+    gait3: Gait3Settings | None = None,
+    pose: tuple[float, float] = (0.0, 0.0),
+) -> Gait:
+    """Build the gait called ``name`` (one of :data:`GAIT_NAMES`).
+
+    ``pose`` is where ``hold`` and ``manual`` keep the legs until told otherwise.
+
+    Raises
+    ------
+    GaitError
+        For an unknown name (the message lists the valid ones) or a bad parameter.
+    """
+    _check_cycles(cycles)
+    if name in SQUARE_GAITS:
+        start, extreme, first = SQUARE_GAITS[name]
+        return SquareGait(name, start, extreme, first, cycles=cycles)
+    if name == "gait3":
+        s = gait3 or Gait3Settings()
+        return SinusoidGait(amplitude=s.amplitude, frequency=s.frequency, phase=s.phase,
+                            offset=s.offset, ramp_time=s.ramp_time, cycles=cycles)
+    if name == "translate":
+        return translate_gait(cycles)
+    if name in ("hold", "manual"):
+        return HoldGait(pose=pose, name=name)
+    raise GaitError(f"unknown gait {name!r}; valid gaits: {', '.join(GAIT_NAMES)}")

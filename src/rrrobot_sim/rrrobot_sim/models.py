@@ -21,10 +21,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rrrobot_msgs_py.names import MODEL_NAMES
 from rrrobot_sim import _generated_dynamics as gen
 from rrrobot_sim.parameters import ParameterError, RobotParameters
 
-MODEL_NAMES = ("yaw", "roll_yaw")
 
 FloatArray = NDArray[np.float64]
 
@@ -50,6 +50,8 @@ _SPECS = {
         gen.roll_yaw_acceleration_function, gen.roll_yaw_rk4_function,
     ),
 }
+if set(_SPECS) != set(MODEL_NAMES):
+    raise ImportError("rrrobot_sim models and the contract's MODEL_NAMES disagree")
 
 
 class Model:
@@ -138,16 +140,3 @@ def body_angular_velocity(
 ) -> tuple[float, float, float]:
     """Angular velocity of R = Rz(yaw) Rx(roll) in the body frame (base_link), rad/s."""
     return (roll_rate, yaw_rate * math.sin(roll), yaw_rate * math.cos(roll))
-
-
-def attitude_quaternion(roll: float, yaw: float, pitch: float = 0.0) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    )

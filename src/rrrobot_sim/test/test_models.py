@@ -7,7 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from rrrobot_sim.models import MODEL_NAMES, Model, attitude_quaternion, body_angular_velocity
+from rrrobot_msgs_py.conversions import quaternion, roll_yaw_from_quaternion
+from rrrobot_msgs_py.names import MODEL_NAMES
+from rrrobot_sim.models import Model, body_angular_velocity
 from rrrobot_sim.parameters import ParameterError, RobotParameters
 from rrrobot_sim.simulation import CommandError, Simulation
 
@@ -191,7 +193,8 @@ def test_unknown_model_lists_valid_ones() -> None:
 def test_attitude_conventions() -> None:
     """R = Rz(yaw) Rx(roll): quaternion and body rates agree with the rotation matrix."""
     roll, yaw = 0.3, -1.1
-    x, y, z, w = attitude_quaternion(roll, yaw)
+    x, y, z, w = quaternion(roll, yaw)
+    np.testing.assert_allclose(roll_yaw_from_quaternion((x, y, z, w)), (roll, yaw), atol=1e-15)
     r = np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],

@@ -1,0 +1,104 @@
+"""From resolved parameters (rrrobot_msgs_py.parameters) to the core objects of one run.
+
+The offline runner and the ROS nodes build their cores here, so the same parameters give the
+same simulation whichever way it runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from rrrobot_estimator.unicycle import UnicycleOdometry
+from rrrobot_gaits.controller import GaitController
+from rrrobot_gaits.gaits import Gait3Settings, make_gait
+from rrrobot_gaits.pd import PDGains
+from rrrobot_msgs_py import parameters
+from rrrobot_sim.models import Model
+from rrrobot_sim.parameters import RobotParameters
+from rrrobot_sim.simulation import NANOSECONDS, Simulation
+
+
+def robot_parameters(sim: dict[str, Any]) -> RobotParameters:
+    return RobotParameters(
+        body_mass=sim["body_mass"], leg_mass=sim["leg_mass"], leg_length=sim["leg_length"],
+        hip_offset=sim["hip_offset"], roll_damping=sim["roll_damping"],
+        yaw_damping=sim["yaw_damping"])
+
+
+def make_simulation(sim: dict[str, Any], initial_legs: tuple[float, float]) -> Simulation:
+    return Simulation(Model(sim["model"], robot_parameters(sim)), physics_rate=sim["physics_rate"],
+                      torque_limit=sim["torque_limit"], initial_legs=initial_legs)
+
+
+def gait3_settings(gait: dict[str, Any]) -> Gait3Settings:
+    return Gait3Settings(amplitude=gait["amplitude"], frequency=gait["frequency"],
+                         phase=(gait["phase"][0], gait["phase"][1]),
+                         offset=(gait["offset"][0], gait["offset"][1]), ramp_time=gait["ramp_time"])
+
+
+def pd_gains(gait: dict[str, Any]) -> PDGains:
+    return PDGains(kp=gait["kp"], kd=gait["kd"], torque_limit=gait["torque_limit"],
+                   feedforward_inertia=gait["feedforward_inertia"])
+
+
+def make_controller(gait: dict[str, Any]) -> GaitController:
+    return GaitController(gait["gait"], cycles=gait["cycles"], gait3=gait3_settings(gait),
+                          gains=pd_gains(gait))
+
+
+def start_pose(gait: dict[str, Any]) -> tuple[float, float]:
+    """Where the selected gait starts (the legs' initial pose unless set explicitly)."""
+    g = make_gait(gait["gait"], cycles=gait["cycles"], gait3=gait3_settings(gait))
+    return g.start_pose
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """All parameters of one run, per node, plus what the command line added."""
+
+    values: dict[str, dict[str, Any]]
+
+    @classmethod
+    def from_cli(cls, assignments: list[str], params_files: list[str],
+                 overrides: dict[str, Any] | None = None) -> RunConfig:
+        pairs = [parameters.parse_assignment(a) for a in assignments]
+        pairs += [(name, value) for name, value in (overrides or {}).items() if value is not None]
+        return cls(parameters.resolve(pairs, params_files))
+
+    @property
+    def simulator(self) -> dict[str, Any]:
+        return self.values["simulator"]
+
+    @property
+    def gait(self) -> dict[str, Any]:
+        return self.values["gait_controller"]
+
+    @property
+    def odometry(self) -> dict[str, Any]:
+        return self.values["odometry"]
+
+    @property
+    def step_ns(self) -> int:
+        """Lockstep period: one state published, one command answered, ns."""
+        return round(NANOSECONDS / self.simulator["publish_rate"])
+
+    def initial_legs(self) -> tuple[float, float]:
+        explicit = self.simulator["initial_leg_angles"]
+        if explicit:
+            return (explicit[0], explicit[1])
+        return start_pose(self.gait)
+
+    def make_odometry(self) -> UnicycleOdometry:
+        return UnicycleOdometry(radius=self.odometry["radius"])
+
+    def flat(self) -> dict[str, str]:
+        """``node.name`` -> value, the ``rrrobot`` bag metadata (re-simulation needs only this)."""
+        return {f"{node}.{name}": _yaml_scalar(value)
+                for node, table in self.values.items() for name, value in table.items()}
+
+
+def _yaml_scalar(value: Any) -> str:
+    import yaml
+
+    return str(yaml.safe_dump(value, default_flow_style=True)).strip().removesuffix("...").strip()

@@ -1,0 +1,151 @@
+"""``rrrobot simulate``: the closed loop of the ROS stack, in one process, without DDS.
+
+Each lockstep step does what the nodes do, in the same order: the simulator publishes the
+state at t_k (``/clock``, ``joint_states``, ``imu``), the odometry integrates the IMU sample
+into ``odom``, the gait controller answers with ``joint_commands`` stamped t_k (and its
+``gait_reference``), and the simulator holds that torque until t_k+1.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rrrobot_bringup.config import RunConfig, make_controller, make_simulation
+from rrrobot_msgs_py import conversions, names
+from rrrobot_msgs_py.bag import BagWriter
+from rrrobot_msgs_py.messages import ClockMsg
+from rrrobot_msgs_py.qos import TOPIC_QOS
+from rrrobot_sim.simulation import NANOSECONDS, SimulationState
+
+RECORDED_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
+                   names.GAIT_REFERENCE, names.ODOM)
+
+Progress = Callable[[float, float], None]
+"""progress(sim_seconds_done, sim_seconds_total)."""
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Samples of one run, one row per lockstep step (SI units).
+
+    ``legs``, ``leg_rates``, ``reference``, ``torque`` have two columns (leg 1, leg 2);
+    ``odom`` has columns x, y (m).
+    """
+
+    config: RunConfig
+    time: NDArray[np.float64]
+    legs: NDArray[np.float64]
+    leg_rates: NDArray[np.float64]
+    roll: NDArray[np.float64]
+    yaw: NDArray[np.float64]
+    reference: NDArray[np.float64]
+    torque: NDArray[np.float64]
+    odom: NDArray[np.float64]
+    wall_seconds: float
+
+    @property
+    def real_time_factor(self) -> float:
+        return float(self.time[-1] / self.wall_seconds) if self.wall_seconds > 0 else float("inf")
+
+    @property
+    def tracking_error(self) -> float:
+        """Largest |reference - leg angle| over the run, rad."""
+        return float(np.max(np.abs(self.reference - self.legs)))
+
+
+def default_duration(config: RunConfig, settle: float) -> float:
+    """Sim seconds for the configured cycles plus ``settle``; ValueError if the gait never ends."""
+    controller = make_controller(config.gait)
+    controller.select(config.gait["gait"], 0.0, config.initial_legs())
+    gait = controller.gait
+    assert gait is not None
+    if gait.duration is None:
+        raise ValueError(f"gait {config.gait['gait']!r} with cycles=0 runs forever: "
+                         "give --cycles N or --duration SECONDS")
+    return controller.gait_time(0.0) * -1.0 + gait.duration + settle
+
+
+def run_offline(
+    config: RunConfig,
+    duration: float,
+    *,
+    bag: BagWriter | None = None,
+    progress: Progress | None = None,
+) -> RunResult:
+    """Simulate ``duration`` sim seconds; write every message to ``bag`` if given."""
+    sim_params, odom_params = config.simulator, config.odometry
+    model_name = sim_params["model"]
+    simulation = make_simulation(sim_params, config.initial_legs())
+    controller = make_controller(config.gait)
+    odometry = config.make_odometry()
+    step_ns = config.step_ns
+    steps = int(round(duration * NANOSECONDS / step_ns))
+    if bag is not None:
+        for topic in RECORDED_TOPICS:
+            bag.add_topic(topic, names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+    columns = np.empty((steps + 1, 14))
+    state: SimulationState = simulation.state
+    wall_start = time.perf_counter()
+    report_every = max(1, steps // 100)
+    for k in range(steps + 1):
+        t_ns = state.time_ns
+        t = t_ns / NANOSECONDS
+        omega = state.angular_velocity
+        est = odometry.update(t, state.roll, state.yaw, omega[0], state.yaw_rate)
+        torques, reference = controller.command(t, state.legs, state.leg_rates)
+        columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw,
+                      *reference.position, *torques, est.x, est.y, 0.0)
+        if bag is not None:
+            bag.write(names.CLOCK, t_ns, ClockMsg(t_ns).encode())
+            bag.write(names.JOINT_STATES, t_ns, conversions.joint_state(
+                t_ns, model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
+                state.roll_rate, state.yaw_rate).encode())
+            bag.write(names.IMU, t_ns, conversions.imu(t_ns, state.roll, state.yaw, omega).encode())
+            bag.write(names.ODOM, t_ns, conversions.odometry(
+                t_ns, est.x, est.y, est.roll, est.yaw, est.velocity, omega, est.position_variance,
+                est.yaw_variance, odom_params["odom_frame"], odom_params["base_frame"]).encode())
+            bag.write(names.JOINT_COMMANDS, t_ns, conversions.leg_command(t_ns, torques).encode())
+            bag.write(names.GAIT_REFERENCE, t_ns, conversions.leg_reference(
+                t_ns, reference.position, reference.velocity).encode())
+        if k == steps:
+            break
+        state = simulation.advance(torques, step_ns)
+        if progress is not None and k % report_every == 0:
+            progress(state.time, steps * step_ns / NANOSECONDS)
+    wall = time.perf_counter() - wall_start
+    return RunResult(
+        config=config, time=columns[:, 0], legs=columns[:, 1:3], leg_rates=columns[:, 3:5],
+        roll=columns[:, 5], yaw=columns[:, 6], reference=columns[:, 7:9], torque=columns[:, 9:11],
+        odom=columns[:, 11:13], wall_seconds=wall,
+    )
+
+
+def summary(result: RunResult) -> dict[str, float | str]:
+    """Figures a user checks after a run (SI units)."""
+    return {
+        "model": result.config.simulator["model"],
+        "gait": result.config.gait["gait"],
+        "sim_time_s": float(result.time[-1]),
+        "final_roll_rad": float(result.roll[-1]),
+        "final_yaw_rad": float(result.yaw[-1]),
+        "net_roll_rad": float(result.roll[-1] - result.roll[0]),
+        "net_yaw_rad": float(result.yaw[-1] - result.yaw[0]),
+        "translation_x_m": float(result.odom[-1, 0]),
+        "translation_y_m": float(result.odom[-1, 1]),
+        "translation_m": float(np.hypot(*result.odom[-1])),
+        "max_tracking_error_rad": result.tracking_error,
+        "real_time_factor": result.real_time_factor,
+    }
+
+
+def format_summary(values: dict[str, float | str]) -> str:
+    lines = []
+    for key, value in values.items():
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        lines.append(f"  {key:<24} {text}")
+    return "\n".join(lines)

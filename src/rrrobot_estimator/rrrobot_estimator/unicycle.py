@@ -1,0 +1,151 @@
+"""Unicycle odometry of the paper's eq. (5): the body rolls on the plane like a wheel.
+
+With pitch negligible, roll plays the wheel's rotation and yaw its heading. The body centre
+moves at nu = r roll_rate along the heading's right-hand normal, so in the fixed frame
+``odom`` (REP-103: x forward, y left, z up):
+
+    X_dot = nu sin(yaw),   Y_dot = -nu cos(yaw),
+
+the paper's eq. (5) with r = b. Positive roll lifts the left side, so the body rolls to its
+right (-y). Inputs are IMU samples (time, roll, yaw, roll rate); time is an argument.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+
+class OdometryError(ValueError):
+    """An IMU sample that cannot be integrated (non-finite, time going backwards)."""
+
+
+@dataclass(frozen=True)
+class OdometryState:
+    """Pose and twist in ``odom``, and the pose uncertainty.
+
+    Attributes
+    ----------
+    time:
+        Time of the last integrated sample, s.
+    x, y:
+        Position of the body centre in ``odom``, m.
+    roll, yaw:
+        Attitude, rad (R = Rz(yaw) Rx(roll)).
+    velocity:
+        (X_dot, Y_dot) in ``odom``, m/s.
+    yaw_rate, roll_rate:
+        rad/s.
+    distance:
+        Path length rolled so far, m.
+    position_variance:
+        Variance of x and of y, m^2: grows linearly with distance travelled.
+    yaw_variance:
+        rad^2, grows linearly with time (gyro bias random walk).
+    """
+
+    time: float = 0.0
+    x: float = 0.0
+    y: float = 0.0
+    roll: float = 0.0
+    yaw: float = 0.0
+    velocity: tuple[float, float] = (0.0, 0.0)
+    roll_rate: float = 0.0
+    yaw_rate: float = 0.0
+    distance: float = 0.0
+    position_variance: float = 1e-12
+    yaw_variance: float = 1e-12
+
+
+@dataclass(frozen=True, kw_only=True)
+class NoiseModel:
+    """How the pose uncertainty grows.
+
+    Attributes
+    ----------
+    position_per_metre:
+        Position variance added per metre rolled, m^2/m (slip along the contact).
+    yaw_per_second:
+        Heading variance added per second, rad^2/s.
+    floor:
+        Initial variance of every pose component, so the covariance is never all zero.
+    """
+
+    position_per_metre: float = 1e-4
+    yaw_per_second: float = 1e-8
+    floor: float = 1e-12
+
+
+class UnicycleOdometry:
+    """Integrates eq. (5) with the trapezoidal rule between IMU samples.
+
+    Parameters
+    ----------
+    radius:
+        Rolling radius r of nu = r roll_rate, m (the paper uses the hip offset b).
+    noise:
+        Growth of the reported covariance.
+    """
+
+    def __init__(self, radius: float = 0.2, noise: NoiseModel | None = None) -> None:
+        if not (math.isfinite(radius) and radius > 0.0):
+            raise OdometryError(f"radius must be > 0 m, got {radius}")
+        self.radius = radius
+        self.noise = noise or NoiseModel()
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the origin; the next sample only sets the initial attitude."""
+        floor = self.noise.floor
+        self.state = OdometryState(position_variance=floor, yaw_variance=floor)
+        self._started = False
+
+    def update(self, time: float, roll: float, yaw: float, roll_rate: float,
+               yaw_rate: float = 0.0) -> OdometryState:
+        """Integrate up to one IMU sample (s, rad, rad, rad/s, rad/s) and return the state.
+
+        Raises
+        ------
+        OdometryError
+            For non-finite input or a time earlier than the previous sample; the state is kept.
+        """
+        values = (time, roll, yaw, roll_rate, yaw_rate)
+        if not all(math.isfinite(v) for v in values):
+            raise OdometryError(f"non-finite IMU sample {values}")
+        s = self.state
+        if not self._started:
+            self._started = True
+            self.state = OdometryState(
+                time=time, x=s.x, y=s.y, roll=roll, yaw=yaw, roll_rate=roll_rate,
+                yaw_rate=yaw_rate, velocity=self._velocity(roll_rate, yaw),
+                position_variance=s.position_variance, yaw_variance=s.yaw_variance)
+            return self.state
+        dt = time - s.time
+        if dt < 0.0:
+            raise OdometryError(f"IMU time went backwards: {time} s after {s.time} s")
+        yaw_unwrapped = s.yaw + _wrap(yaw - s.yaw)
+        v0 = s.velocity
+        v1 = self._velocity(roll_rate, yaw_unwrapped)
+        step = 0.5 * dt * math.hypot(v0[0] + v1[0], v0[1] + v1[1])
+        self.state = OdometryState(
+            time=time,
+            x=s.x + 0.5 * dt * (v0[0] + v1[0]),
+            y=s.y + 0.5 * dt * (v0[1] + v1[1]),
+            roll=roll,
+            yaw=yaw_unwrapped,
+            velocity=v1,
+            roll_rate=roll_rate,
+            yaw_rate=yaw_rate,
+            distance=s.distance + step,
+            position_variance=s.position_variance + self.noise.position_per_metre * step,
+            yaw_variance=s.yaw_variance + self.noise.yaw_per_second * dt,
+        )
+        return self.state
+
+    def _velocity(self, roll_rate: float, yaw: float) -> tuple[float, float]:
+        nu = self.radius * roll_rate
+        return (nu * math.sin(yaw), -nu * math.cos(yaw))
+
+
+def _wrap(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))

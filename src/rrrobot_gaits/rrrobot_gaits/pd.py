@@ -1,0 +1,63 @@
+"""PD tracking law for the two leg joints (time and state are arguments)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from rrrobot_gaits.gaits import GaitError, LegReference
+
+
+@dataclass(frozen=True, kw_only=True)
+class PDGains:
+    """Gains of :class:`PDController`.
+
+    Attributes
+    ----------
+    kp:
+        Proportional gain, N m/rad.
+    kd:
+        Derivative gain, N m s/rad.
+    torque_limit:
+        Symmetric limit on each output torque, N m.
+    feedforward_inertia:
+        Inertia multiplying the reference acceleration as feed-forward, kg m^2; 0 disables
+        it. The default is the leg's own inertia m_l l^2 at the default mass and length.
+    """
+
+    kp: float = 2.0
+    kd: float = 0.1
+    torque_limit: float = 1.0
+    feedforward_inertia: float = 2e-3
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd", "torque_limit", "feedforward_inertia"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0.0:
+                raise GaitError(f"{name} must be finite and >= 0, got {value}")
+        if self.torque_limit == 0.0:
+            raise GaitError("torque_limit must be > 0")
+
+
+class PDController:
+    """tau = kp (phi_ref - phi) + kd (phi_dot_ref - phi_dot) + I_ff phi_ddot_ref, limited."""
+
+    def __init__(self, gains: PDGains | None = None) -> None:
+        self.gains = gains or PDGains()
+
+    def compute(
+        self,
+        reference: LegReference,
+        position: tuple[float, float],
+        velocity: tuple[float, float],
+    ) -> tuple[float, float]:
+        """Torques (N m) for the legs at ``position`` (rad), ``velocity`` (rad/s)."""
+        g = self.gains
+        out = []
+        for ref, ref_rate, ref_acc, pos, vel in zip(
+            reference.position, reference.velocity, reference.acceleration, position, velocity,
+            strict=True,
+        ):
+            tau = g.kp * (ref - pos) + g.kd * (ref_rate - vel) + g.feedforward_inertia * ref_acc
+            out.append(min(max(tau, -g.torque_limit), g.torque_limit))
+        return (out[0], out[1])

@@ -1,0 +1,115 @@
+"""Core values -> the stack's messages, in one place for the nodes and the offline runner.
+
+Inputs are plain numbers (SI units, the conventions of DESIGN.md), so the core packages need
+not know the message layer and this module needs no core package.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from rrrobot_msgs_py import names
+from rrrobot_msgs_py.messages import NAN_COVARIANCE_UNKNOWN, ImuMsg, JointStateMsg, OdometryMsg
+
+SIMULATED_SENSOR_VARIANCE = 1e-12
+"""Variance reported for exact simulated measurements: tiny, but not 0 (0 means unknown)."""
+
+
+def quaternion(roll: float, yaw: float) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of R = Rz(yaw) Rx(roll)."""
+    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    return (sr * cy, sr * sy, cr * sy, cr * cy)
+
+
+def roll_yaw_from_quaternion(q: Sequence[float]) -> tuple[float, float]:
+    """(roll, yaw) of a quaternion (x, y, z, w) of the form Rz(yaw) Rx(roll) (pitch ignored)."""
+    x, y, z, w = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, yaw
+
+
+def _diagonal(values: Sequence[float]) -> tuple[float, ...]:
+    n = len(values)
+    return tuple(values[i] if i == j else 0.0 for i in range(n) for j in range(n))
+
+
+def joint_state(
+    stamp_ns: int,
+    model: str,
+    legs: Sequence[float],
+    leg_rates: Sequence[float],
+    effort: Sequence[float],
+    roll: float,
+    yaw: float,
+    roll_rate: float,
+    yaw_rate: float,
+) -> JointStateMsg:
+    """Legs first, then the model's passive body joints (effort 0: they are not driven)."""
+    body = names.BODY_JOINTS[model]
+    body_position = (roll, yaw) if model == "roll_yaw" else (yaw,)
+    body_rate = (roll_rate, yaw_rate) if model == "roll_yaw" else (yaw_rate,)
+    return JointStateMsg(
+        stamp_ns=stamp_ns,
+        name=names.LEG_JOINTS + body,
+        position=(legs[0], legs[1], *body_position),
+        velocity=(leg_rates[0], leg_rates[1], *body_rate),
+        effort=(effort[0], effort[1], *(0.0 for _ in body)),
+        frame_id=names.BASE_FRAME,
+    )
+
+
+def imu(stamp_ns: int, roll: float, yaw: float, angular_velocity: Sequence[float],
+        frame_id: str = names.BASE_FRAME) -> ImuMsg:
+    """Orientation and body rates known (simulated, exact); linear acceleration not provided."""
+    cov = _diagonal([SIMULATED_SENSOR_VARIANCE] * 3)
+    return ImuMsg(
+        stamp_ns=stamp_ns, frame_id=frame_id, orientation=quaternion(roll, yaw),
+        angular_velocity=(angular_velocity[0], angular_velocity[1], angular_velocity[2]),
+        orientation_covariance=cov, angular_velocity_covariance=cov,
+        linear_acceleration=(0.0, 0.0, 0.0), linear_acceleration_covariance=NAN_COVARIANCE_UNKNOWN,
+    )
+
+
+def leg_command(stamp_ns: int, torques: Sequence[float]) -> JointStateMsg:
+    """``joint_commands``: effort only, stamped with the time of the state it answers."""
+    return JointStateMsg(stamp_ns=stamp_ns, name=names.LEG_JOINTS, effort=(torques[0], torques[1]))
+
+
+def leg_reference(stamp_ns: int, position: Sequence[float], velocity: Sequence[float]) -> JointStateMsg:
+    """``gait_reference``: the reference angles and rates being tracked."""
+    return JointStateMsg(stamp_ns=stamp_ns, name=names.LEG_JOINTS,
+                         position=(position[0], position[1]), velocity=(velocity[0], velocity[1]))
+
+
+def odometry(
+    stamp_ns: int,
+    x: float,
+    y: float,
+    roll: float,
+    yaw: float,
+    velocity: Sequence[float],
+    angular_velocity: Sequence[float],
+    position_variance: float,
+    yaw_variance: float,
+    odom_frame: str = names.ODOM_FRAME,
+    base_frame: str = names.BASE_FRAME,
+) -> OdometryMsg:
+    """Pose in ``odom``; twist in ``base_link`` (REP-105), so the world velocity is rotated in."""
+    cr, sr, cy, sy = math.cos(roll), math.sin(roll), math.cos(yaw), math.sin(yaw)
+    vx, vy = velocity[0], velocity[1]
+    # R^T v with R = Rz(yaw) Rx(roll) and v = (vx, vy, 0).
+    heading = (cy * vx + sy * vy, -sy * vx + cy * vy)
+    linear = (heading[0], cr * heading[1], -sr * heading[1])
+    tiny = SIMULATED_SENSOR_VARIANCE
+    # z, roll and pitch are held by the model; x, y and yaw drift with the estimate.
+    pose_cov = _diagonal([position_variance, position_variance, tiny, tiny, tiny, yaw_variance])
+    twist_cov = _diagonal([tiny] * 6)
+    return OdometryMsg(
+        stamp_ns=stamp_ns, frame_id=odom_frame, child_frame_id=base_frame,
+        position=(x, y, 0.0), orientation=quaternion(roll, yaw), pose_covariance=pose_cov,
+        linear=linear, angular=(angular_velocity[0], angular_velocity[1], angular_velocity[2]),
+        twist_covariance=twist_cov,
+    )

@@ -1,0 +1,247 @@
+"""The stack's messages as frozen dataclasses with a CDR codec, free of rclpy.
+
+The same bytes go into offline bags, onto DDS (rclpy publishes and receives them raw) and
+into live recordings, so an offline run and a live run can be compared byte for byte. The
+tests check the encoding against rclpy's own serializer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import ClassVar, Protocol, TypeVar
+
+from rrrobot_msgs_py.cdr import CdrError, CdrReader, CdrWriter
+
+NAN_COVARIANCE_UNKNOWN = (-1.0,) + (0.0,) * 8
+"""sensor_msgs/Imu convention: covariance[0] = -1 marks the quantity as not provided."""
+
+
+class Message(Protocol):
+    TYPE: ClassVar[str]
+
+    def encode(self) -> bytes: ...
+
+
+M = TypeVar("M", bound="Message")
+
+
+@dataclass(frozen=True)
+class JointStateMsg:
+    """sensor_msgs/msg/JointState (rad, rad/s, N m)."""
+
+    TYPE: ClassVar[str] = "sensor_msgs/msg/JointState"
+    stamp_ns: int
+    name: tuple[str, ...]
+    position: tuple[float, ...] = ()
+    velocity: tuple[float, ...] = ()
+    effort: tuple[float, ...] = ()
+    frame_id: str = ""
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.string_sequence(self.name)
+        w.float64_sequence(self.position)
+        w.float64_sequence(self.velocity)
+        w.float64_sequence(self.effort)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> JointStateMsg:
+        r = CdrReader(data)
+        stamp = r.time()
+        frame = r.string()
+        return cls(stamp, r.string_sequence(), r.float64_sequence(), r.float64_sequence(),
+                   r.float64_sequence(), frame)
+
+    def by_name(self, field_name: str) -> dict[str, float]:
+        """One of position/velocity/effort keyed by joint name (missing entries left out)."""
+        values = getattr(self, field_name)
+        return dict(zip(self.name, values, strict=False))
+
+
+@dataclass(frozen=True)
+class ImuMsg:
+    """sensor_msgs/msg/Imu: orientation (x, y, z, w), rates in rad/s, accelerations m/s^2."""
+
+    TYPE: ClassVar[str] = "sensor_msgs/msg/Imu"
+    stamp_ns: int
+    frame_id: str
+    orientation: tuple[float, float, float, float]
+    angular_velocity: tuple[float, float, float]
+    orientation_covariance: tuple[float, ...] = (0.0,) * 9
+    angular_velocity_covariance: tuple[float, ...] = (0.0,) * 9
+    linear_acceleration: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    linear_acceleration_covariance: tuple[float, ...] = NAN_COVARIANCE_UNKNOWN
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.float64_array(self.orientation)
+        w.float64_array(self.orientation_covariance)
+        w.float64_array(self.angular_velocity)
+        w.float64_array(self.angular_velocity_covariance)
+        w.float64_array(self.linear_acceleration)
+        w.float64_array(self.linear_acceleration_covariance)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> ImuMsg:
+        r = CdrReader(data)
+        stamp, frame = r.time(), r.string()
+        orientation = r.float64_array(4)
+        orientation_cov = r.float64_array(9)
+        rate = r.float64_array(3)
+        rate_cov = r.float64_array(9)
+        acc = r.float64_array(3)
+        acc_cov = r.float64_array(9)
+        return cls(stamp, frame, orientation, rate, orientation_cov, rate_cov, acc, acc_cov)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class OdometryMsg:
+    """nav_msgs/msg/Odometry: pose in ``frame_id``, twist in ``child_frame_id`` (SI units)."""
+
+    TYPE: ClassVar[str] = "nav_msgs/msg/Odometry"
+    stamp_ns: int
+    frame_id: str
+    child_frame_id: str
+    position: tuple[float, float, float]
+    orientation: tuple[float, float, float, float]
+    pose_covariance: tuple[float, ...]
+    linear: tuple[float, float, float]
+    angular: tuple[float, float, float]
+    twist_covariance: tuple[float, ...]
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.string(self.child_frame_id)
+        w.float64_array(self.position)
+        w.float64_array(self.orientation)
+        w.float64_array(self.pose_covariance)
+        w.float64_array(self.linear)
+        w.float64_array(self.angular)
+        w.float64_array(self.twist_covariance)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> OdometryMsg:
+        r = CdrReader(data)
+        stamp, frame, child = r.time(), r.string(), r.string()
+        return cls(stamp, frame, child, r.float64_array(3), r.float64_array(4),  # type: ignore[arg-type]
+                   r.float64_array(36), r.float64_array(3), r.float64_array(3), r.float64_array(36))
+
+
+@dataclass(frozen=True)
+class ClockMsg:
+    """rosgraph_msgs/msg/Clock."""
+
+    TYPE: ClassVar[str] = "rosgraph_msgs/msg/Clock"
+    stamp_ns: int
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.time(self.stamp_ns)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> ClockMsg:
+        return cls(CdrReader(data).time())
+
+
+@dataclass(frozen=True)
+class StringMsg:
+    """std_msgs/msg/String."""
+
+    TYPE: ClassVar[str] = "std_msgs/msg/String"
+    data: str
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.string(self.data)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> StringMsg:
+        return cls(CdrReader(data).string())
+
+
+@dataclass(frozen=True)
+class DiagnosticStatusMsg:
+    """diagnostic_msgs/msg/DiagnosticStatus: level 0 OK, 1 WARN, 2 ERROR, 3 STALE."""
+
+    OK: ClassVar[int] = 0
+    WARN: ClassVar[int] = 1
+    ERROR: ClassVar[int] = 2
+    STALE: ClassVar[int] = 3
+    level: int
+    name: str
+    message: str
+    hardware_id: str = "rrrobot"
+    values: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
+class DiagnosticArrayMsg:
+    """diagnostic_msgs/msg/DiagnosticArray."""
+
+    TYPE: ClassVar[str] = "diagnostic_msgs/msg/DiagnosticArray"
+    stamp_ns: int
+    status: tuple[DiagnosticStatusMsg, ...] = field(default_factory=tuple)
+    frame_id: str = ""
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.uint32(len(self.status))
+        for s in self.status:
+            w.uint8(s.level)
+            w.string(s.name)
+            w.string(s.message)
+            w.string(s.hardware_id)
+            w.uint32(len(s.values))
+            for key, value in s.values:
+                w.string(key)
+                w.string(value)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> DiagnosticArrayMsg:
+        r = CdrReader(data)
+        stamp, frame = r.time(), r.string()
+        statuses = []
+        for _ in range(r.uint32()):
+            level = r.uint8()
+            name, message, hardware = r.string(), r.string(), r.string()
+            values = tuple((r.string(), r.string()) for _ in range(r.uint32()))
+            statuses.append(DiagnosticStatusMsg(level, name, message, hardware, values))
+        return cls(stamp, tuple(statuses), frame)
+
+
+MESSAGE_CLASSES: dict[str, type] = {
+    cls.TYPE: cls
+    for cls in (JointStateMsg, ImuMsg, OdometryMsg, ClockMsg, StringMsg, DiagnosticArrayMsg)
+}
+"""Message type name -> dataclass with ``decode``."""
+
+
+def decode(type_name: str, data: bytes | memoryview) -> object:
+    """Decode ``data`` as ``type_name``.
+
+    Raises
+    ------
+    CdrError
+        For an unsupported type or bytes that do not decode.
+    """
+    cls = MESSAGE_CLASSES.get(type_name)
+    if cls is None:
+        raise CdrError(f"no decoder for message type {type_name!r}")
+    try:
+        return cls.decode(data)  # type: ignore[attr-defined]
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise CdrError(f"cannot decode {type_name}: {exc}") from exc

@@ -1,0 +1,43 @@
+"""The interface contract of DESIGN.md as constants: topics, joints, frames.
+
+Topic names are relative (no leading slash) so a namespace can hold a second robot, except
+``/clock`` and ``/diagnostics``, which are global by ROS convention.
+"""
+
+from __future__ import annotations
+
+CLOCK = "/clock"
+DIAGNOSTICS = "/diagnostics"
+JOINT_STATES = "joint_states"
+IMU = "imu"
+JOINT_COMMANDS = "joint_commands"
+GAIT = "gait"
+LEG_TARGETS = "leg_targets"
+GAIT_REFERENCE = "gait_reference"
+ODOM = "odom"
+GROUND_TRUTH = "ground_truth"
+
+LEG_JOINTS = ("leg1_joint", "leg2_joint")
+BODY_JOINTS = {"yaw": ("body_yaw_joint",), "roll_yaw": ("body_roll_joint", "body_yaw_joint")}
+"""Passive body joints each model appends to ``joint_states`` after the legs."""
+
+MODEL_NAMES = ("yaw", "roll_yaw")
+GAIT_NAMES = ("yaw_bracket", "gait1", "gait1_prime", "gait2", "gait2_prime", "gait3",
+              "translate", "hold", "manual")
+
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+
+TOPIC_TYPES = {
+    CLOCK: "rosgraph_msgs/msg/Clock",
+    DIAGNOSTICS: "diagnostic_msgs/msg/DiagnosticArray",
+    JOINT_STATES: "sensor_msgs/msg/JointState",
+    IMU: "sensor_msgs/msg/Imu",
+    JOINT_COMMANDS: "sensor_msgs/msg/JointState",
+    GAIT: "std_msgs/msg/String",
+    LEG_TARGETS: "sensor_msgs/msg/JointState",
+    GAIT_REFERENCE: "sensor_msgs/msg/JointState",
+    ODOM: "nav_msgs/msg/Odometry",
+    GROUND_TRUTH: "nav_msgs/msg/Odometry",
+}
+"""Every topic of the stack and its message type."""

@@ -1,0 +1,230 @@
+"""Every ROS parameter of the stack, with description, unit and range: one table that the
+nodes turn into ParameterDescriptors and that ``rrrobot simulate/launch`` validate
+``-p NAME:=VALUE`` and ``--params FILE`` against.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rrrobot_msgs_py.names import GAIT_NAMES, MODEL_NAMES
+
+
+class ParameterValueError(ValueError):
+    """A parameter value outside its type or range; the message gives the reason."""
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One parameter: ``kind`` is float, int, bool, str, float_list."""
+
+    name: str
+    default: Any
+    description: str
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] = ()
+    length: int | None = None
+    read_only: bool = False
+
+    @property
+    def kind(self) -> str:
+        if isinstance(self.default, bool):
+            return "bool"
+        if isinstance(self.default, int):
+            return "int"
+        if isinstance(self.default, float):
+            return "float"
+        if isinstance(self.default, str):
+            return "str"
+        return "float_list"
+
+    def describe(self) -> str:
+        """Description with unit and range, as shown in a ParameterDescriptor and --help."""
+        parts = [self.description]
+        if self.unit:
+            parts.append(f"[{self.unit}]")
+        if self.choices:
+            parts.append(f"one of: {', '.join(self.choices)}")
+        if self.low is not None or self.high is not None:
+            parts.append(f"range {self.low if self.low is not None else '-inf'} .. "
+                         f"{self.high if self.high is not None else 'inf'}")
+        return " ".join(parts)
+
+    def validate(self, value: Any) -> Any:
+        """The value converted to this parameter's type, or ParameterValueError."""
+        kind = self.kind
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise ParameterValueError(f"{self.name} must be true or false, got {value!r}")
+            return value
+        if kind == "str":
+            if not isinstance(value, str):
+                raise ParameterValueError(f"{self.name} must be a string, got {value!r}")
+            if self.choices and value not in self.choices:
+                raise ParameterValueError(
+                    f"{self.name}={value!r} is not valid; choose one of: {', '.join(self.choices)}")
+            return value
+        if kind == "float_list":
+            if not isinstance(value, list | tuple) or not all(_is_number(v) for v in value):
+                raise ParameterValueError(f"{self.name} must be a list of numbers, got {value!r}")
+            values = [float(v) for v in value]
+            if self.length is not None and values and len(values) != self.length:
+                raise ParameterValueError(f"{self.name} needs {self.length} values, got {len(values)}")
+            for v in values:
+                self._check_range(v)
+            return values
+        if not _is_number(value):
+            raise ParameterValueError(f"{self.name} must be a number, got {value!r}")
+        if kind == "int":
+            if float(value) != int(value):
+                raise ParameterValueError(f"{self.name} must be an integer, got {value!r}")
+            value = int(value)
+        else:
+            value = float(value)
+        self._check_range(value)
+        return value
+
+    def _check_range(self, value: float) -> None:
+        if not math.isfinite(value):
+            raise ParameterValueError(f"{self.name} must be finite, got {value}")
+        if self.low is not None and value < self.low:
+            raise ParameterValueError(f"{self.name}={value} is below its minimum {self.low} {self.unit}".rstrip())
+        if self.high is not None and value > self.high:
+            raise ParameterValueError(f"{self.name}={value} is above its maximum {self.high} {self.unit}".rstrip())
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _table(*specs: ParameterSpec) -> dict[str, ParameterSpec]:
+    return {s.name: s for s in specs}
+
+
+SIMULATOR = _table(
+    ParameterSpec("model", "roll_yaw", "Dynamics model", choices=MODEL_NAMES, read_only=True),
+    ParameterSpec("physics_rate", 1000.0, "RK4 integration rate", "Hz", 10.0, 100000.0),
+    ParameterSpec("publish_rate", 200.0, "State publication rate; in lockstep, the step rate",
+                  "Hz", 1.0, 10000.0),
+    ParameterSpec("body_mass", 3.0, "Each body point mass m_m", "kg", 1e-3, 1000.0, read_only=True),
+    ParameterSpec("leg_mass", 0.2, "Leg end mass m_l", "kg", 1e-4, 100.0, read_only=True),
+    ParameterSpec("leg_length", 0.1, "Hip to leg mass l", "m", 1e-3, 10.0, read_only=True),
+    ParameterSpec("hip_offset", 0.2, "Body centre to hip b", "m", 1e-3, 10.0, read_only=True),
+    ParameterSpec("roll_damping", 0.0, "Viscous damping on roll", "N m s/rad", 0.0, 100.0),
+    ParameterSpec("yaw_damping", 0.0, "Viscous damping on yaw", "N m s/rad", 0.0, 100.0),
+    ParameterSpec("torque_limit", 1.0, "Limit on each applied leg torque", "N m", 1e-6, 100.0),
+    ParameterSpec("command_timeout", 0.1, "Realtime mode: a command older than this becomes zero torque",
+                  "s", 1e-3, 10.0),
+    ParameterSpec("lockstep", True, "Advance only when the command answering the state arrived"),
+    ParameterSpec("publish_clock", True, "Publish /clock from the simulation time"),
+    ParameterSpec("initial_leg_angles", [], "Leg angles (phi1, phi2) at rest at t = 0; empty: "
+                  "the gait's start pose ((0, 0) for the simulator alone)", "rad", -100.0, 100.0,
+                  length=2),
+)
+
+GAIT_CONTROLLER = _table(
+    ParameterSpec("gait", "gait3", "Gait to track", choices=GAIT_NAMES),
+    ParameterSpec("kp", 2.0, "PD proportional gain", "N m/rad", 0.0, 1000.0),
+    ParameterSpec("kd", 0.1, "PD derivative gain", "N m s/rad", 0.0, 100.0),
+    ParameterSpec("feedforward_inertia", 2e-3, "Inertia times reference acceleration added as "
+                  "feed-forward (0 disables)", "kg m^2", 0.0, 10.0),
+    ParameterSpec("torque_limit", 1.0, "Limit on each commanded torque", "N m", 1e-6, 100.0),
+    ParameterSpec("control_rate", 200.0, "Realtime mode command rate (lockstep answers every state)",
+                  "Hz", 1.0, 10000.0),
+    ParameterSpec("cycles", 0, "Gait cycles before holding the start pose (0 = forever)", "", 0, 1e6),
+    ParameterSpec("amplitude", math.pi / 8, "Gait 3 amplitude a", "rad", 0.0, math.pi),
+    ParameterSpec("frequency", 5.0, "Gait 3 frequency omega", "rad/s", 1e-3, 100.0),
+    ParameterSpec("phase", [0.0, math.pi / 2], "Gait 3 phases (beta_1, beta_2)", "rad",
+                  -100.0, 100.0, length=2),
+    ParameterSpec("offset", [0.0, math.pi / 2], "Gait 3 offsets (gamma_1, gamma_2)", "rad",
+                  -100.0, 100.0, length=2),
+    ParameterSpec("ramp_time", 1.0, "Gait 3 envelope ramp time", "s", 1e-3, 100.0),
+)
+
+ODOMETRY = _table(
+    ParameterSpec("radius", 0.2, "Rolling radius r in nu = r roll_rate (paper: b)", "m", 1e-4, 100.0),
+    ParameterSpec("publish_rate", 200.0, "Maximum odom publication rate", "Hz", 1.0, 10000.0),
+    ParameterSpec("odom_frame", "odom", "Fixed frame (REP-105)"),
+    ParameterSpec("base_frame", "base_link", "Body frame (REP-105)"),
+)
+
+NODES = {"simulator": SIMULATOR, "gait_controller": GAIT_CONTROLLER, "odometry": ODOMETRY}
+
+
+def defaults(table: Mapping[str, ParameterSpec]) -> dict[str, Any]:
+    return {name: (list(s.default) if isinstance(s.default, list) else s.default)
+            for name, s in table.items()}
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """``NAME:=VALUE`` with VALUE read as YAML (``1.5``, ``true``, ``[0, 1]``, ``gait2``)."""
+    if ":=" not in text:
+        raise ParameterValueError(f"expected NAME:=VALUE, got {text!r}")
+    name, raw = text.split(":=", 1)
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else ""
+    except yaml.YAMLError as exc:
+        raise ParameterValueError(f"cannot parse value of {name}: {exc}") from exc
+    return name.strip(), value
+
+
+def load_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """A ROS params file: ``node_name: {ros__parameters: {...}}`` (``/**`` applies to all)."""
+    try:
+        content = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ParameterValueError(f"cannot read params file {path}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise ParameterValueError(f"params file {path} is not valid YAML: {exc}") from exc
+    if not isinstance(content, dict):
+        raise ParameterValueError(f"params file {path} must map node names to ros__parameters")
+    result: dict[str, dict[str, Any]] = {}
+    for node, body in content.items():
+        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+            raise ParameterValueError(f"params file {path}: {node!r} has no ros__parameters mapping")
+        result[str(node).lstrip("/")] = dict(body["ros__parameters"])
+    return result
+
+
+def resolve(
+    assignments: Iterable[tuple[str, Any]],
+    params_files: Iterable[str | Path] = (),
+) -> dict[str, dict[str, Any]]:
+    """Per-node parameter values: defaults, then params files, then ``-p`` assignments.
+
+    A ``-p`` name applies to every node that has it (``torque_limit`` is both the
+    simulator's and the controller's limit); ``node.name:=value`` targets one node.
+
+    Raises
+    ------
+    ParameterValueError
+        For an unknown name or a bad value.
+    """
+    values = {node: defaults(table) for node, table in NODES.items()}
+
+    def assign(node: str | None, name: str, value: Any, origin: str) -> None:
+        targets = [node] if node else [n for n, t in NODES.items() if name in t]
+        if node and node not in NODES:
+            raise ParameterValueError(f"{origin}: unknown node {node!r}; nodes: {', '.join(NODES)}")
+        if not targets or any(name not in NODES[t] for t in targets):
+            known = sorted({n for t in NODES.values() for n in t})
+            raise ParameterValueError(f"{origin}: unknown parameter {name!r}; known: {', '.join(known)}")
+        for target in targets:
+            values[target][name] = NODES[target][name].validate(value)
+
+    for path in params_files:
+        for node, params in load_params_file(path).items():
+            for name, value in params.items():
+                assign(None if node == "**" else node.rsplit("/", 1)[-1], name, value, str(path))
+    for name, value in assignments:
+        node, _, short = name.rpartition(".")
+        assign(node or None, short, value, f"-p {name}")
+    return values
