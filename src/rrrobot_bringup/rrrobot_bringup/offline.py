@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rrrobot_bringup.config import RunConfig, make_controller, make_simulation
+from rrrobot_gaits.gaits import GaitError
 from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.messages import ClockMsg
@@ -59,15 +60,16 @@ class RunResult:
 
 
 def default_duration(config: RunConfig, settle: float) -> float:
-    """Sim seconds for the configured cycles plus ``settle``; ValueError if the gait never ends."""
+    """Sim seconds for the configured cycles plus ``settle``; GaitError if the gait never ends."""
     controller = make_controller(config.gait)
     controller.select(config.gait["gait"], 0.0, config.initial_legs())
     gait = controller.gait
     assert gait is not None
     if gait.duration is None:
-        raise ValueError(f"gait {config.gait['gait']!r} with cycles=0 runs forever: "
+        raise GaitError(f"gait {config.gait['gait']!r} with cycles=0 runs forever: "
                          "give --cycles N or --duration SECONDS")
-    return controller.gait_time(0.0) * -1.0 + gait.duration + settle
+    # gait_time(0) is minus the joining move from the initial legs to the gait's start pose.
+    return -controller.gait_time(0.0) + gait.duration + settle
 
 
 def run_offline(

@@ -25,14 +25,15 @@ from types import TracebackType
 
 import yaml
 from mcap.exceptions import McapError
-from mcap.records import Channel, Metadata, Schema
+from mcap.records import Channel, Chunk, Header, Metadata, Schema
 from mcap.records import Message as McapMessage
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import StreamReader, breakup_chunk
 from mcap.writer import CompressionType, Writer
 
 from rrrobot_msgs_py.definitions import full_definition, type_hash
 from rrrobot_msgs_py.qos import QosSpec
 
+MCAP_MAGIC = b"\x89MCAP0\r\n"
 PROFILE = "ros2"
 ROS_DISTRO = "jazzy"
 BAG_METADATA_VERSION = 9
@@ -245,6 +246,8 @@ class BagReader:
 
     def _scan(self) -> BagInfo:
         data = self.path.read_bytes()
+        if not data.startswith(MCAP_MAGIC):
+            raise BagError(f"{self.path} is not an MCAP file (it does not start with the MCAP magic)")
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         metadata: dict[str, dict[str, str]] = {}
@@ -252,29 +255,35 @@ class BagReader:
         counts: Counter[int] = Counter()
         profile = ""
         truncated, problem = False, ""
-        reader = StreamReader(io.BytesIO(data), validate_crcs=True, emit_chunks=False)
-        records = reader.records
+        reader = StreamReader(io.BytesIO(data), validate_crcs=True, emit_chunks=True)
+
+        def handle(record: object) -> None:
+            nonlocal profile
+            if isinstance(record, Header):
+                profile = record.profile
+            elif isinstance(record, Schema):
+                schemas[record.id] = record
+            elif isinstance(record, Channel):
+                channels[record.id] = record
+            elif isinstance(record, McapMessage):
+                channel = channels.get(record.channel_id)
+                if channel is None:
+                    raise BagError(f"{self.path}: message on undeclared channel {record.channel_id}")
+                schema = schemas.get(channel.schema_id)
+                self._messages.append(BagMessage(
+                    channel.topic, schema.name if schema else "", record.log_time, bytes(record.data)))
+                counts[record.channel_id] += 1
+            elif isinstance(record, Metadata):
+                metadata[record.name] = dict(record.metadata)
+
         try:
-            for record in records:
-                kind = type(record).__name__
-                if kind == "Header":
-                    profile = record.profile  # type: ignore[attr-defined]
-                elif isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, McapMessage):
-                    channel = channels.get(record.channel_id)
-                    if channel is None:
-                        raise BagError(f"{self.path}: message on undeclared channel {record.channel_id}")
-                    schema = schemas.get(channel.schema_id)
-                    self._messages.append(BagMessage(
-                        channel.topic, schema.name if schema else "", record.log_time, bytes(record.data)))
-                    counts[record.channel_id] += 1
-                elif isinstance(record, Metadata):
-                    metadata[record.name] = dict(record.metadata)
-                elif kind == "Chunk":
-                    compression.add(record.compression or "none")  # type: ignore[attr-defined]
+            for record in reader.records:
+                if isinstance(record, Chunk):
+                    compression.add(record.compression or "none")
+                    for inner in breakup_chunk(record, validate_crc=True):
+                        handle(inner)
+                else:
+                    handle(record)
         except BagError:
             raise
         except (McapError, struct.error, EOFError, ValueError, OSError, RuntimeError) as exc:

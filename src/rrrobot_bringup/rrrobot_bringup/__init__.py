@@ -1,0 +1,18 @@
+"""The rrrobot command line: launch, simulate, record, play, info, teleop, figures."""
+
+from __future__ import annotations
+
+import platform
+from importlib import metadata
+
+
+def version_info() -> dict[str, str]:
+    """Software versions stored with every run."""
+    info = {"python": platform.python_version()}
+    for dist in ("rrrobot_bringup", "rrrobot_sim", "rrrobot_gaits", "rrrobot_estimator",
+                 "rrrobot_msgs_py", "ros-jazzy-rclpy", "numpy", "scipy", "mcap"):
+        try:
+            info[f"version.{dist}"] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            info[f"version.{dist}"] = "not installed"
+    return info

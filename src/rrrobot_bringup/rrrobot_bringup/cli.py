@@ -1,0 +1,174 @@
+"""``rrrobot``: the project's command line (ros2cli, launch and rosbag2 have no PyPI wheels).
+
+Every command has ``--help``, exits with status 2 and a one-line reason on bad input, and
+shows progress on long work.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from datetime import datetime
+from pathlib import Path
+
+from rrrobot_msgs_py.names import GAIT_NAMES, MODEL_NAMES
+
+PARAMETER_HELP = ("set a ROS parameter, e.g. -p kp:=3.0 or -p simulator.torque_limit:=0.5 "
+                  "(repeatable; values are YAML)")
+
+
+class UsageError(Exception):
+    """Bad input: reported as one line, exit status 2."""
+
+
+def _add_run_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", choices=MODEL_NAMES, help="dynamics model (parameter model)")
+    parser.add_argument("--gait", choices=GAIT_NAMES, help="gait to run (parameter gait)")
+    parser.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
+                        help=PARAMETER_HELP)
+    parser.add_argument("--params", dest="params_files", action="append", default=[], metavar="FILE",
+                        help="ROS params file (node: {ros__parameters: ...}; /** for all nodes)")
+
+
+def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignore[no-untyped-def]
+    from rrrobot_bringup.config import RunConfig
+
+    overrides = {"model": args.model, "gait": args.gait, "cycles": cycles}
+    return RunConfig.from_cli(args.assignments, args.params_files, overrides)
+
+
+def _default_cycles(gait: str) -> int | None:
+    return {"gait3": 80, "translate": 1, "hold": None, "manual": None}.get(gait, 10)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.offline import default_duration, format_summary, run_offline, summary
+    from rrrobot_bringup.progress import ProgressBar
+    from rrrobot_msgs_py.bag import BagWriter
+
+    config = _config(args, args.cycles)
+    if args.cycles is None and config.gait["cycles"] == 0 and args.duration is None:
+        config = _config(args, _default_cycles(config.gait["gait"]))
+    if args.duration is not None:
+        if args.duration <= 0:
+            raise UsageError(f"--duration must be > 0 s, got {args.duration}")
+        duration = args.duration
+    else:
+        duration = default_duration(config, args.settle)
+    output = None if args.no_record else Path(args.output or _default_output(config))
+    bar = ProgressBar("simulate", enabled=not args.quiet)
+    if output is not None:
+        output.parent.mkdir(parents=True, exist_ok=True)
+        with BagWriter(output, compression=args.compression,
+                       run_metadata=_run_metadata(config, "simulate")) as bag:
+            result = run_offline(config, duration, bag=bag, progress=bar.update)
+    else:
+        result = run_offline(config, duration, progress=bar.update)
+    bar.close()
+    print(f"rrrobot simulate: {config.gait['gait']} on {config.simulator['model']}, "
+          f"{duration:.2f} s of sim time")
+    print(format_summary(summary(result)))
+    if output is not None:
+        print(f"  bag                      {output}")
+    if args.plot:
+        from rrrobot_bringup.plots import plot_run
+
+        print(f"  plot                     {plot_run(result, Path(args.plot))}")
+    return 0
+
+
+def _default_output(config) -> str:  # type: ignore[no-untyped-def]
+    stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+    return f"runs/{config.simulator['model']}-{config.gait['gait']}-{stamp}.mcap"
+
+
+def _run_metadata(config, command: str) -> dict[str, str]:  # type: ignore[no-untyped-def]
+    from rrrobot_bringup import version_info
+
+    return {"command": command, **version_info(), **config.flat()}
+
+
+def cmd_figures(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.figures import make_figures
+    from rrrobot_bringup.progress import ProgressBar
+
+    bar = ProgressBar("figures", unit="runs", enabled=not args.quiet)
+    written = make_figures(Path(args.out), progress=bar.update)
+    bar.close()
+    for path in written:
+        print(path)
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.bag_info import format_info
+    from rrrobot_msgs_py.bag import BagReader
+
+    reader = BagReader(args.bag)
+    print(format_info(reader.info, verbose=args.verbose))
+    return 1 if reader.info.truncated and args.strict else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="rrrobot", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    sim = sub.add_parser("simulate", help="run the closed loop offline (no DDS) and record it",
+                         description="Offline closed loop: gait -> PD -> model -> odometry, "
+                                     "one MCAP bag per run, then a summary.")
+    _add_run_options(sim)
+    sim.add_argument("--cycles", type=int, help="gait cycles, then hold the start pose "
+                     "(default: 10, 80 for gait3, 1 for translate)")
+    sim.add_argument("--settle", type=float, default=1.0, help="seconds held after the cycles (1)")
+    sim.add_argument("--duration", type=float, help="sim seconds to run (overrides --cycles' end)")
+    sim.add_argument("--output", "-o", help="MCAP file (default runs/MODEL-GAIT-TIME.mcap)")
+    sim.add_argument("--no-record", action="store_true", help="do not write a bag")
+    sim.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    sim.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
+    sim.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    sim.set_defaults(func=cmd_simulate)
+
+    fig = sub.add_parser("figures", help="regenerate the paper's figures and result table",
+                         description="Figs. 10, 12, 13-17 of the paper and a table of net roll, "
+                                     "yaw and translation per gait, from runs of this code.")
+    fig.add_argument("--out", default="figures", help="output directory (figures/)")
+    fig.add_argument("--quiet", "-q", action="store_true")
+    fig.set_defaults(func=cmd_figures)
+
+    info = sub.add_parser("info", help="summarize a bag, like ros2 bag info")
+    info.add_argument("bag", help="MCAP file")
+    info.add_argument("--verbose", "-v", action="store_true", help="also list all run parameters")
+    info.add_argument("--strict", action="store_true", help="exit 1 if the bag is truncated")
+    info.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] = args.func
+    try:
+        return func(args)
+    except KeyboardInterrupt:
+        print(f"rrrobot {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - every known failure becomes one line
+        if not _is_user_error(exc):
+            raise
+        print(f"rrrobot {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _is_user_error(exc: Exception) -> bool:
+    from rrrobot_gaits.gaits import GaitError
+    from rrrobot_msgs_py.bag import BagError
+    from rrrobot_msgs_py.parameters import ParameterValueError
+    from rrrobot_sim.parameters import ParameterError
+
+    return isinstance(exc, UsageError | GaitError | BagError | ParameterValueError | ParameterError
+                      | OSError)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>rrrobot_estimator</name>
+  <version>0.1.0</version>
+  <description>RRRobot unicycle odometry (paper eq. 5) and the odometry node.</description>
+  <maintainer email="maintainers@rrrobot.invalid">RRRobot maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rrrobot_msgs_py</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""RRRobot unicycle odometry (paper eq. 5) and the odometry node."""

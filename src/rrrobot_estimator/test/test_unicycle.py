@@ -1,0 +1,65 @@
+"""Eq. (5) odometry against closed-form paths."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rrrobot_estimator.unicycle import OdometryError, UnicycleOdometry
+
+
+def integrate(odometry: UnicycleOdometry, roll_rate, yaw, seconds: float, dt: float = 1e-3):  # type: ignore[no-untyped-def]
+    state = None
+    for k in range(int(round(seconds / dt)) + 1):
+        t = k * dt
+        state = odometry.update(t, roll_rate(t) * 0.0, yaw(t), roll_rate(t))
+    return state
+
+
+def test_positive_roll_moves_right() -> None:
+    """Positive roll lifts the left side: the body rolls towards -y (eq. 5 at yaw 0)."""
+    odo = UnicycleOdometry(radius=0.2)
+    state = integrate(odo, lambda t: 0.5, lambda t: 0.0, 2.0)
+    np.testing.assert_allclose((state.x, state.y), (0.0, -0.2 * 0.5 * 2.0), atol=1e-12)
+    np.testing.assert_allclose(state.distance, 0.2, rtol=1e-12)
+
+
+def test_heading_rotates_the_motion() -> None:
+    odo = UnicycleOdometry(radius=0.1)
+    state = integrate(odo, lambda t: 1.0, lambda t: math.pi / 2, 1.0)
+    np.testing.assert_allclose((state.x, state.y), (0.1, 0.0), atol=1e-12)
+
+
+def test_circle_with_constant_yaw_rate() -> None:
+    """nu constant, yaw = w t: X = nu (1 - cos w t)/w, Y = -nu sin(w t)/w."""
+    r, rate, w, seconds = 0.2, 0.3, 0.7, 5.0
+    odo = UnicycleOdometry(radius=r)
+    state = integrate(odo, lambda t: rate, lambda t: math.atan2(math.sin(w * t), math.cos(w * t)), seconds)
+    nu = r * rate
+    np.testing.assert_allclose(state.x, nu * (1 - math.cos(w * seconds)) / w, rtol=1e-6)
+    np.testing.assert_allclose(state.y, -nu * math.sin(w * seconds) / w, rtol=1e-6)
+    # yaw is unwrapped across +-pi
+    np.testing.assert_allclose(state.yaw, w * seconds, rtol=1e-9)
+
+
+def test_covariance_grows_and_is_never_zero() -> None:
+    odo = UnicycleOdometry()
+    first = odo.update(0.0, 0.0, 0.0, 0.0)
+    assert first.position_variance > 0.0 and first.yaw_variance > 0.0
+    state = integrate(odo, lambda t: 1.0, lambda t: 0.0, 1.0)
+    assert state.position_variance > first.position_variance
+
+
+def test_bad_samples_rejected_state_kept() -> None:
+    odo = UnicycleOdometry()
+    odo.update(1.0, 0.0, 0.0, 0.1)
+    before = odo.state
+    with pytest.raises(OdometryError):
+        odo.update(2.0, math.nan, 0.0, 0.1)
+    with pytest.raises(OdometryError):
+        odo.update(0.5, 0.0, 0.0, 0.1)
+    assert odo.state == before
+    with pytest.raises(OdometryError):
+        UnicycleOdometry(radius=0.0)

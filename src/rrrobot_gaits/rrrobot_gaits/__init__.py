@@ -1,0 +1,1 @@
+"""RRRobot gaits of the paper, PD tracking, the gait controller and keyboard teleop."""

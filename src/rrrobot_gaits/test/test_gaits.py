@@ -1,0 +1,157 @@
+"""Gait references, the PD law and the gait controller's hand-overs."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from rrrobot_gaits.controller import GaitController
+from rrrobot_gaits.gaits import (
+    HALF_PI,
+    QUARTER_PI,
+    Gait3Settings,
+    GaitError,
+    LegReference,
+    SinusoidGait,
+    make_gait,
+    translate_gait,
+)
+from rrrobot_gaits.pd import PDController, PDGains
+from rrrobot_msgs_py.names import GAIT_NAMES
+
+FINITE_GAITS = ["yaw_bracket", "gait1", "gait1_prime", "gait2", "gait2_prime", "gait3", "translate"]
+
+
+@pytest.mark.parametrize("name", FINITE_GAITS)
+def test_derivatives_are_consistent(name: str) -> None:
+    """velocity = d position/dt and acceleration = d velocity/dt (central differences).
+
+    Cubic moves have an acceleration step at each end, worth ~h x step in the velocity
+    difference quotient; hence 1e-5 there, and acceleration only checked away from steps.
+    """
+    gait = make_gait(name, cycles=1)
+    h = 1e-6
+    for t in np.linspace(0.013, (gait.duration or 4.0) - 0.013, 97):
+        lo, mid, hi = gait.reference(t - h), gait.reference(t), gait.reference(t + h)
+        for leg in (0, 1):
+            np.testing.assert_allclose((hi.position[leg] - lo.position[leg]) / (2 * h),
+                                       mid.velocity[leg], atol=1e-5)
+            if abs(hi.acceleration[leg] - lo.acceleration[leg]) < 1.0:  # skip cubic kinks
+                np.testing.assert_allclose((hi.velocity[leg] - lo.velocity[leg]) / (2 * h),
+                                           mid.acceleration[leg], atol=1e-5)
+
+
+@pytest.mark.parametrize("name", FINITE_GAITS)
+def test_gaits_start_and_end_at_rest_at_start_pose(name: str) -> None:
+    gait = make_gait(name, cycles=2)
+    duration = gait.duration
+    assert duration is not None
+    for t in (0.0, duration, duration + 3.0):
+        ref = gait.reference(t)
+        np.testing.assert_allclose(ref.position, gait.start_pose, atol=1e-12)
+        np.testing.assert_allclose(ref.velocity, 0.0, atol=1e-12)
+    # and there is no jump anywhere
+    times = np.arange(0.0, duration + 0.5, 1e-3)
+    positions = np.array([gait.reference(t).position for t in times])
+    assert np.abs(np.diff(positions, axis=0)).max() < 5e-3
+
+
+def test_square_gait_timing_table2() -> None:
+    """Table 2: each leg moves for 1 s while the other dwells, leg 1 first."""
+    gait = make_gait("yaw_bracket")
+    expect = {0.5: (QUARTER_PI, 0.0), 1.0: (HALF_PI, 0.0), 1.5: (HALF_PI, QUARTER_PI),
+              2.0: (HALF_PI, HALF_PI), 2.5: (QUARTER_PI, HALF_PI), 3.0: (0.0, HALF_PI),
+              3.5: (0.0, QUARTER_PI), 4.0: (0.0, 0.0)}
+    for t, pose in expect.items():
+        np.testing.assert_allclose(gait.reference(t).position, pose, atol=1e-12)
+    # Peak rate of a cubic move is 1.5 x the mean rate.
+    np.testing.assert_allclose(gait.reference(0.5).velocity[0], 1.5 * HALF_PI, rtol=1e-12)
+
+
+def test_named_square_gaits() -> None:
+    assert make_gait("gait1").reference(1.0).position == pytest.approx((QUARTER_PI, 0.0))
+    assert make_gait("gait1_prime").reference(1.0).position == pytest.approx((0.0, QUARTER_PI))
+    assert make_gait("gait2").start_pose == (HALF_PI, HALF_PI)
+    assert make_gait("gait2").reference(1.0).position == pytest.approx((math.pi, HALF_PI))
+    assert make_gait("gait2_prime").start_pose == (math.pi, math.pi)
+    assert make_gait("gait2_prime").reference(1.0).position == pytest.approx((HALF_PI, math.pi))
+
+
+def test_gait3_table3() -> None:
+    gait = make_gait("gait3")
+    assert isinstance(gait, SinusoidGait)
+    assert gait.start_pose == (0.0, HALF_PI)
+    t = 7.3  # past the 1 s envelope
+    ref = gait.reference(t)
+    np.testing.assert_allclose(ref.position, (math.pi / 8 * math.sin(5 * t),
+                                              HALF_PI + math.pi / 8 * math.sin(5 * t + HALF_PI)))
+    assert gait.reference(0.0).velocity == (0.0, 0.0)
+    custom = make_gait("gait3", gait3=Gait3Settings(amplitude=0.2, frequency=2.0))
+    assert custom.reference(10.0).position[0] == pytest.approx(0.2 * math.sin(20.0))
+
+
+def test_translate_follows_table1_pairs() -> None:
+    gait = translate_gait(cycles=1)
+    assert gait.start_pose == (0.0, 0.0)
+    assert gait.period == pytest.approx(4 * 3 * 2 * 4.0)
+
+
+def test_unknown_gait_lists_valid_names() -> None:
+    with pytest.raises(GaitError) as info:
+        make_gait("moonwalk")
+    for name in GAIT_NAMES:
+        assert name in str(info.value)
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5])
+def test_bad_cycles_rejected(bad: float) -> None:
+    with pytest.raises(GaitError):
+        make_gait("gait1", cycles=bad)  # type: ignore[arg-type]
+
+
+def test_pd_law_and_limit() -> None:
+    pd = PDController(PDGains(kp=2.0, kd=0.1, torque_limit=0.3, feedforward_inertia=0.002))
+    ref = LegReference((1.0, 0.0), (0.5, 0.0), (10.0, 0.0))
+    tau = pd.compute(ref, (0.9, 0.0), (0.4, 0.0))
+    assert tau[0] == pytest.approx(2.0 * 0.1 + 0.1 * 0.1 + 0.002 * 10.0)
+    assert pd.compute(LegReference((10.0, -10.0)), (0.0, 0.0), (0.0, 0.0)) == (0.3, -0.3)
+    with pytest.raises(GaitError):
+        PDGains(kp=-1.0)
+    with pytest.raises(GaitError):
+        PDGains(kd=math.nan)
+
+
+def test_controller_joins_smoothly_from_current_pose() -> None:
+    controller = GaitController("gait2")
+    _, ref = controller.command(0.0, (0.0, 0.0), (0.0, 0.0))
+    assert ref.position == (0.0, 0.0)  # starts where the legs are
+    assert controller.gait_time(0.0) < 0.0  # joining move first
+    join = -controller.gait_time(0.0)
+    np.testing.assert_allclose(controller.reference(join).position, (HALF_PI, HALF_PI), atol=1e-12)
+    # Switching mid-gait starts from the given pose, not from the old reference.
+    controller.select("gait1", 10.0, (1.0, 2.0))
+    assert controller.reference(10.0).position == pytest.approx((1.0, 2.0))
+    assert controller.gait_name == "gait1"
+
+
+def test_manual_targets() -> None:
+    controller = GaitController("manual")
+    controller.command(0.0, (0.2, 0.3), (0.0, 0.0))
+    assert controller.reference(5.0).position == (0.2, 0.3)
+    controller.set_leg_targets((1.0, -1.0), 5.0)
+    assert controller.reference(5.0).position == pytest.approx((0.2, 0.3))
+    assert controller.reference(20.0).position == pytest.approx((1.0, -1.0))
+    with pytest.raises(GaitError):
+        controller.set_leg_targets((math.nan, 0.0), 6.0)
+    controller.select("hold", 21.0, (1.0, -1.0))
+    with pytest.raises(GaitError):
+        controller.set_leg_targets((0.0, 0.0), 22.0)
+
+
+def test_finished_after_cycles() -> None:
+    controller = GaitController("gait1", cycles=2)
+    controller.command(0.0, (0.0, 0.0), (0.0, 0.0))
+    assert not controller.finished(7.9)
+    assert controller.finished(8.0)

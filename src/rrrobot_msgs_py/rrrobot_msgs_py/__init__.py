@@ -1,0 +1,1 @@
+"""The RRRobot interface contract as code: names, QoS, parameters, CDR messages, MCAP bags."""

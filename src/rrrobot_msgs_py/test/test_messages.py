@@ -1,0 +1,107 @@
+"""The CDR codec against rclpy's own serializer, and the embedded definitions against the wheels."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+from rrrobot_msgs_py import conversions, definitions
+from rrrobot_msgs_py.cdr import CdrError
+from rrrobot_msgs_py.messages import (
+    ClockMsg,
+    DiagnosticArrayMsg,
+    DiagnosticStatusMsg,
+    ImuMsg,
+    JointStateMsg,
+    OdometryMsg,
+    StringMsg,
+    decode,
+)
+from rrrobot_msgs_py.names import TOPIC_TYPES
+
+ROOT = Path(__file__).resolve().parents[3]
+
+SAMPLES = [
+    conversions.joint_state(1_500_000_123, "roll_yaw", (0.1, 0.2), (1.0, 2.0), (0.5, -0.5),
+                            0.01, -0.02, 0.3, 0.4),
+    conversions.imu(2_000_000_000, 0.1, -2.0, (0.1, 0.2, 0.3)),
+    conversions.odometry(7, 1.0, -2.0, 0.1, 0.5, (0.01, -0.02), (0.1, 0.2, 0.3), 1e-4, 1e-6),
+    conversions.leg_command(5, (0.25, -0.125)),
+    conversions.leg_reference(5, (1.0, 2.0), (0.0, -1.0)),
+    ClockMsg(3_999_999_999),
+    StringMsg("gait3"),
+    DiagnosticArrayMsg(9, (DiagnosticStatusMsg(1, "simulator: command", "rejected NaN", "rrrobot",
+                                               (("joint", "leg1_joint"),)),)),
+]
+
+
+@pytest.mark.parametrize("message", SAMPLES, ids=lambda m: type(m).__name__)
+def test_roundtrip(message: object) -> None:
+    assert decode(message.TYPE, message.encode()) == message  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize("message", SAMPLES, ids=lambda m: type(m).__name__)
+def test_rclpy_reads_our_bytes_and_we_read_rclpys(message: object) -> None:
+    """Byte equality is not expected: rmw leaves alignment padding uninitialised."""
+    serialization = pytest.importorskip("rclpy.serialization")
+    type_name = message.TYPE  # type: ignore[attr-defined]
+    package, _, name = type_name.split("/")
+    ros_type = getattr(importlib.import_module(f"{package}.msg"), name)
+    ros_message = serialization.deserialize_message(message.encode(), ros_type)  # type: ignore[attr-defined]
+    again = serialization.serialize_message(ros_message)
+    assert decode(type_name, again) == message
+
+
+def test_truncated_and_foreign_bytes_raise() -> None:
+    data = SAMPLES[0].encode()
+    with pytest.raises(CdrError):
+        JointStateMsg.decode(data[:-3])
+    with pytest.raises(CdrError):
+        decode("sensor_msgs/msg/Imu", b"\x01\x00")
+    with pytest.raises(CdrError):
+        decode("geometry_msgs/msg/Twist", data)
+
+
+def test_quaternion_conventions() -> None:
+    q = conversions.quaternion(0.3, -1.2)
+    assert math.isclose(sum(v * v for v in q), 1.0)
+    assert conversions.roll_yaw_from_quaternion(q) == pytest.approx((0.3, -1.2), abs=1e-15)
+
+
+def test_imu_flags_missing_acceleration() -> None:
+    msg = conversions.imu(0, 0.0, 0.0, (0.0, 0.0, 0.0))
+    assert msg.linear_acceleration_covariance[0] == -1.0
+    assert isinstance(msg, ImuMsg)
+
+
+def test_odometry_covariance_not_zero() -> None:
+    msg = conversions.odometry(0, 0.0, 0.0, 0.0, 0.0, (0.0, 0.0), (0.0, 0.0, 0.0), 1e-12, 1e-12)
+    assert isinstance(msg, OdometryMsg)
+    assert any(v > 0 for v in msg.pose_covariance) and any(v > 0 for v in msg.twist_covariance)
+
+
+def test_embedded_definitions_are_current() -> None:
+    """The texts embedded for offline runs equal what the Jazzy wheels install."""
+    pytest.importorskip("sensor_msgs")
+    spec = importlib.util.spec_from_file_location("generate_definitions",
+                                                  ROOT / "tools/generate_definitions.py")
+    assert spec and spec.loader
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["generate_definitions"] = module
+    spec.loader.exec_module(module)
+    assert module.OUTPUT.read_text() == module.generate()
+
+
+def test_definitions_cover_every_topic_type() -> None:
+    for type_name in set(TOPIC_TYPES.values()):
+        text = definitions.full_definition(type_name)
+        assert text.strip()
+        assert definitions.type_hash(type_name).startswith("RIHS01_")
+    imu = definitions.full_definition("sensor_msgs/msg/Imu")
+    assert "MSG: std_msgs/Header" in imu and "MSG: geometry_msgs/Quaternion" in imu
+    assert imu.count("MSG: builtin_interfaces/Time") == 1

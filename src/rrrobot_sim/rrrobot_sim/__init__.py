@@ -1,0 +1,1 @@
+"""RRRobot dynamics (yaw and roll-yaw models, RK4) and the simulator node."""

@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'rrrobot_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RRRobot maintainers',
+    maintainer_email='maintainers@rrrobot.invalid',
+    description='RRRobot dynamics (yaw and roll-yaw models, RK4) and the simulator node.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'simulator = rrrobot_sim.simulator_node:main',
+        ],
+    },
+)
