@@ -29,7 +29,7 @@ OUTPUT = (
     / "src/rrrobot_sim/rrrobot_sim/_generated_dynamics.py"
 )
 
-m_m, m_l, l, b = sp.symbols("body_mass leg_mass leg_length hip_offset", positive=True)
+m_m, m_l, l, b = sp.symbols("body_mass leg_mass leg_length hip_offset", positive=True)  # noqa: E741
 
 
 def kinetic_energy(q: list[sp.Symbol], qd: list[sp.Symbol], with_roll: bool) -> sp.Expr:
@@ -133,10 +133,9 @@ def hoist_parameters(
             sign = 1
             if coeff.could_extract_minus_sign():
                 coeff, sign = -coeff, -1
-            if coeff.is_number:
-                key = coeff
-            else:
-                key = constants.setdefault(coeff, sp.Symbol(f"k{len(constants)}"))
+            # Numbers stay inline; parameter expressions become hoisted constants.
+            key = (coeff if coeff.is_number
+                   else constants.setdefault(coeff, sp.Symbol(f"k{len(constants)}")))
             total += sign * key * sp.prod(g**e for g, e in zip(gens, monomial, strict=True))
         rewritten.append(total)
     trig_definitions = [(symbol, function) for function, symbol in trig.items()]
@@ -193,7 +192,8 @@ def emit_rk4(model: str, names: list[str]) -> str:
         return f"acceleration({args}, tau1, tau2)"
 
     def stage(tag: str, factor: str, rate_suffix: str, accel: str) -> list[str]:
-        lines = [f"{indent}{n}_{tag} = {n} + {factor} * {r}{rate_suffix}" for n, r in zip(names, rates)]
+        lines = [f"{indent}{n}_{tag} = {n} + {factor} * {r}{rate_suffix}"
+                 for n, r in zip(names, rates, strict=True)]
         lines += [f"{indent}{r}_{tag} = {r} + {factor} * {accel}[{i}]" for i, r in enumerate(rates)]
         return lines
 
@@ -213,8 +213,10 @@ def emit_rk4(model: str, names: list[str]) -> str:
         f"{indent}a3 = {call('_3')}",
         *stage("4", "h", "_3", "a3"),
         f"{indent}a4 = {call('_4')}",
-        *(f"{indent}{n} += sixth * ({r} + 2.0 * ({r}_2 + {r}_3) + {r}_4)" for n, r in zip(names, rates)),
-        *(f"{indent}{r} += sixth * (a1[{i}] + 2.0 * (a2[{i}] + a3[{i}]) + a4[{i}])" for i, r in enumerate(rates)),
+        *(f"{indent}{n} += sixth * ({r} + 2.0 * ({r}_2 + {r}_3) + {r}_4)"
+          for n, r in zip(names, rates, strict=True)),
+        *(f"{indent}{r} += sixth * (a1[{i}] + 2.0 * (a2[{i}] + a3[{i}]) + a4[{i}])"
+          for i, r in enumerate(rates)),
         f"        return ({', '.join(names + rates)})",
         "",
         "    return steps",

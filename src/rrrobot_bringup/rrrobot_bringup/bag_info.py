@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 
 from rrrobot_msgs_py.bag import BagInfo
 
@@ -20,7 +20,7 @@ def _size(n: int) -> str:
 
 
 def _stamp(ns: int) -> str:
-    when = datetime.fromtimestamp(ns / 1e9, tz=timezone.utc).strftime("%Y-%m-%d %H:%M:%S.%f")
+    when = datetime.fromtimestamp(ns / 1e9, tz=UTC).strftime("%Y-%m-%d %H:%M:%S.%f")
     return f"{when} UTC ({ns / 1e9:.9f})"
 
 

@@ -153,7 +153,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"rrrobot {args.command}: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # noqa: BLE001 - every known failure becomes one line
+    except Exception as exc:
         if not _is_user_error(exc):
             raise
         print(f"rrrobot {args.command}: error: {exc}", file=sys.stderr)

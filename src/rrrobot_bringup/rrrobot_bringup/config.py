@@ -81,7 +81,7 @@ class RunConfig:
     @property
     def step_ns(self) -> int:
         """Lockstep period: one state published, one command answered, ns."""
-        return round(NANOSECONDS / self.simulator["publish_rate"])
+        return round(NANOSECONDS / float(self.simulator["publish_rate"]))
 
     def initial_legs(self) -> tuple[float, float]:
         explicit = self.simulator["initial_leg_angles"]

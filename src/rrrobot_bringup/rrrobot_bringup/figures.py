@@ -15,14 +15,14 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from rrrobot_bringup.config import RunConfig  # noqa: E402
-from rrrobot_bringup.offline import RunResult, default_duration, run_offline  # noqa: E402
-from rrrobot_gaits.gaits import make_gait  # noqa: E402
-from rrrobot_sim.models import Model  # noqa: E402
-from rrrobot_sim.prescribed import integrate_prescribed_shape  # noqa: E402
+from rrrobot_bringup.config import RunConfig
+from rrrobot_bringup.offline import RunResult, default_duration, run_offline
+from rrrobot_gaits.gaits import make_gait
+from rrrobot_sim.models import Model
+from rrrobot_sim.prescribed import integrate_prescribed_shape
 
 TABLE_RUNS = (
     # (gait, model, cycles, damping)
@@ -171,32 +171,31 @@ def make_figures(out: Path, progress: Callable[[float, float], None] | None = No
 
     written.append(plot_run(runs[("translate", "roll_yaw")], out / "fig5_translate.png",
                             "Fig. 5 / Table 1: the translate sequence"))
-    rows = []
+    rows: list[dict[str, str | int | float]] = []
+    lines = ["| gait | model | cycles | damping | net roll [mrad] | net yaw [mrad] | "
+             "perfect tracking roll, yaw [mrad] | eq. (5) X, Y [mm] |", "|" + "---|" * 8]
     for gait, model, cycles, damping in TABLE_RUNS:
         result = runs[(gait, model)]
-        ideal = perfect_tracking_net(gait, model, cycles) if damping == 0.0 else (math.nan, math.nan)
+        # Perfect tracking is only defined here without damping (the paper's Gait 3 is damped).
+        ideal = perfect_tracking_net(gait, model, cycles) if damping == 0.0 else None
+        roll, yaw = float(result.roll[-1]), float(result.yaw[-1])
+        x, y = float(result.odom[-1, 0]), float(result.odom[-1, 1])
         rows.append({
             "gait": gait, "model": model, "cycles": cycles, "damping_Nms_per_rad": damping,
-            "net_roll_rad": float(result.roll[-1]), "net_yaw_rad": float(result.yaw[-1]),
-            "perfect_tracking_roll_rad": ideal[0], "perfect_tracking_yaw_rad": ideal[1],
-            "translation_x_m": float(result.odom[-1, 0]), "translation_y_m": float(result.odom[-1, 1]),
+            "net_roll_rad": roll, "net_yaw_rad": yaw,
+            "perfect_tracking_roll_rad": ideal[0] if ideal else math.nan,
+            "perfect_tracking_yaw_rad": ideal[1] if ideal else math.nan,
+            "translation_x_m": x, "translation_y_m": y,
             "max_tracking_error_rad": result.tracking_error,
         })
+        ideal_text = f"{ideal[0] * 1e3:+.4f}, {ideal[1] * 1e3:+.4f}" if ideal else "n/a (damped)"
+        lines.append(f"| {gait} | {model} | {cycles} | {damping:g} | {roll * 1e3:+.4f} | "
+                     f"{yaw * 1e3:+.4f} | {ideal_text} | {x * 1e3:+.4f}, {y * 1e3:+.4f} |")
     csv_path = out / "results.csv"
     with csv_path.open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
     md_path = out / "results.md"
-    header = ("| gait | model | cycles | damping | net roll [mrad] | net yaw [mrad] | "
-              "perfect tracking roll, yaw [mrad] | eq. (5) X, Y [mm] |")
-    lines = [header, "|" + "---|" * 8]
-    for r in rows:
-        ideal = ("n/a (damped)" if math.isnan(r["perfect_tracking_roll_rad"]) else
-                 f"{r['perfect_tracking_roll_rad'] * 1e3:+.4f}, {r['perfect_tracking_yaw_rad'] * 1e3:+.4f}")
-        lines.append(
-            f"| {r['gait']} | {r['model']} | {r['cycles']} | {r['damping_Nms_per_rad']:g} | "
-            f"{r['net_roll_rad'] * 1e3:+.4f} | {r['net_yaw_rad'] * 1e3:+.4f} | {ideal} | "
-            f"{r['translation_x_m'] * 1e3:+.4f}, {r['translation_y_m'] * 1e3:+.4f} |")
     md_path.write_text("\n".join(lines) + "\n")
     return [*written, csv_path, md_path]

@@ -86,7 +86,7 @@ def run_offline(
     controller = make_controller(config.gait)
     odometry = config.make_odometry()
     step_ns = config.step_ns
-    steps = int(round(duration * NANOSECONDS / step_ns))
+    steps = round(duration * NANOSECONDS / step_ns)
     if bag is not None:
         for topic in RECORDED_TOPICS:
             bag.add_topic(topic, names.TOPIC_TYPES[topic], TOPIC_QOS[topic])

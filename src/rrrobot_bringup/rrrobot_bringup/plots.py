@@ -7,9 +7,9 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from rrrobot_bringup.offline import RunResult  # noqa: E402
+from rrrobot_bringup.offline import RunResult
 
 
 def plot_run(result: RunResult, path: Path, title: str | None = None) -> Path:

@@ -12,7 +12,7 @@ from rrrobot_estimator.unicycle import OdometryError, UnicycleOdometry
 
 def integrate(odometry: UnicycleOdometry, roll_rate, yaw, seconds: float, dt: float = 1e-3):  # type: ignore[no-untyped-def]
     state = None
-    for k in range(int(round(seconds / dt)) + 1):
+    for k in range(round(seconds / dt) + 1):
         t = k * dt
         state = odometry.update(t, roll_rate(t) * 0.0, yaw(t), roll_rate(t))
     return state

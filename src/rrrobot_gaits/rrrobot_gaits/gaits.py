@@ -351,7 +351,7 @@ SQUARE_GAITS = {
 if set(GAIT_NAMES) != {*SQUARE_GAITS, "gait3", "translate", "hold", "manual"}:
     raise ImportError("rrrobot_gaits.make_gait and the contract's GAIT_NAMES disagree")
 
-TRANSLATE_ROUNDS = 3
+TRANSLATE_ROUNDS = 2
 """Rounds per Table-1 phase of :func:`translate_gait`; each round is two bracket cycles."""
 
 
@@ -375,12 +375,19 @@ def translate_gait(cycles: int = 0) -> SequenceGait:
 
     The signs hold for DESIGN.md's conventions, where r > 0 and y < 0 (see
     docs/paper-reproduction.md). All four pairs start and end at (0, 0) at rest, so no joining
-    moves are needed. Each phase repeats its pair ``TRANSLATE_ROUNDS`` times.
+    moves are needed. Each phase runs its pair ``TRANSLATE_ROUNDS`` times, in palindromic
+    order (A B, B A, ...), which cancels the second-order (commutator) drift of the unwanted
+    axis that a plain repetition accumulates.
     """
     up1, down1 = bracket(1, HALF_PI), bracket(1, -HALF_PI)
     up2, down2 = bracket(2, HALF_PI), bracket(2, -HALF_PI)
     phases = ((up1, down2), (up2, down2), (up2, down1), (up1, down1))
-    segments = tuple((gait, 1) for pair in phases for _ in range(TRANSLATE_ROUNDS) for gait in pair)
+    segments = tuple(
+        (gait, 1)
+        for first, second in phases
+        for round_index in range(TRANSLATE_ROUNDS)
+        for gait in ((first, second) if round_index % 2 == 0 else (second, first))
+    )
     return SequenceGait("translate", segments, cycles=cycles)
 
 

@@ -95,7 +95,7 @@ def test_gait3_table3() -> None:
 def test_translate_follows_table1_pairs() -> None:
     gait = translate_gait(cycles=1)
     assert gait.start_pose == (0.0, 0.0)
-    assert gait.period == pytest.approx(4 * 3 * 2 * 4.0)
+    assert gait.period == pytest.approx(4 * 2 * 2 * 4.0)  # phases x rounds x cycles x 4 s
 
 
 def test_unknown_gait_lists_valid_names() -> None:

@@ -70,7 +70,7 @@ def msg_file_text(type_name: str, shares: Iterable[Path] | None = None) -> str:
 def full_definition(type_name: str, shares: Iterable[Path] | None = None) -> str:
     """The complete ``ros2msg`` text of ``type_name`` (e.g. ``sensor_msgs/msg/Imu``)."""
     if shares is None and type_name in DEFINITIONS:
-        return DEFINITIONS[type_name]
+        return str(DEFINITIONS[type_name])
     share_list = list(shares) if shares is not None else share_directories()
     seen: set[str] = set()
 
@@ -91,7 +91,7 @@ def full_definition(type_name: str, shares: Iterable[Path] | None = None) -> str
 def type_hash(type_name: str, shares: Iterable[Path] | None = None) -> str:
     """The RIHS01 type description hash rosidl generated for ``type_name``, or ''."""
     if shares is None and type_name in TYPE_HASHES:
-        return TYPE_HASHES[type_name]
+        return str(TYPE_HASHES[type_name])
     package, kind, name = _split(type_name)
     for share in shares if shares is not None else share_directories():
         path = share / package / kind / f"{name}.json"

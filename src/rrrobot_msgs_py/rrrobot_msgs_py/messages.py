@@ -91,13 +91,14 @@ class ImuMsg:
     def decode(cls, data: bytes | memoryview) -> ImuMsg:
         r = CdrReader(data)
         stamp, frame = r.time(), r.string()
-        orientation = r.float64_array(4)
+        qx, qy, qz, qw = r.float64_array(4)
         orientation_cov = r.float64_array(9)
-        rate = r.float64_array(3)
+        wx, wy, wz = r.float64_array(3)
         rate_cov = r.float64_array(9)
-        acc = r.float64_array(3)
+        ax, ay, az = r.float64_array(3)
         acc_cov = r.float64_array(9)
-        return cls(stamp, frame, orientation, rate, orientation_cov, rate_cov, acc, acc_cov)  # type: ignore[arg-type]
+        return cls(stamp, frame, (qx, qy, qz, qw), (wx, wy, wz), orientation_cov, rate_cov,
+                   (ax, ay, az), acc_cov)
 
 
 @dataclass(frozen=True)
@@ -132,8 +133,13 @@ class OdometryMsg:
     def decode(cls, data: bytes | memoryview) -> OdometryMsg:
         r = CdrReader(data)
         stamp, frame, child = r.time(), r.string(), r.string()
-        return cls(stamp, frame, child, r.float64_array(3), r.float64_array(4),  # type: ignore[arg-type]
-                   r.float64_array(36), r.float64_array(3), r.float64_array(3), r.float64_array(36))
+        x, y, z = r.float64_array(3)
+        qx, qy, qz, qw = r.float64_array(4)
+        pose_cov = r.float64_array(36)
+        vx, vy, vz = r.float64_array(3)
+        wx, wy, wz = r.float64_array(3)
+        return cls(stamp, frame, child, (x, y, z), (qx, qy, qz, qw), pose_cov, (vx, vy, vz),
+                   (wx, wy, wz), r.float64_array(36))
 
 
 @dataclass(frozen=True)

@@ -96,9 +96,11 @@ class ParameterSpec:
         if not math.isfinite(value):
             raise ParameterValueError(f"{self.name} must be finite, got {value}")
         if self.low is not None and value < self.low:
-            raise ParameterValueError(f"{self.name}={value} is below its minimum {self.low} {self.unit}".rstrip())
+            raise ParameterValueError(
+                f"{self.name}={value} is below its minimum {self.low} {self.unit}".rstrip())
         if self.high is not None and value > self.high:
-            raise ParameterValueError(f"{self.name}={value} is above its maximum {self.high} {self.unit}".rstrip())
+            raise ParameterValueError(
+                f"{self.name}={value} is above its maximum {self.high} {self.unit}".rstrip())
 
 
 def _is_number(value: Any) -> bool:

@@ -25,8 +25,9 @@ from rrrobot_msgs_py.names import MODEL_NAMES
 from rrrobot_sim import _generated_dynamics as gen
 from rrrobot_sim.parameters import ParameterError, RobotParameters
 
-
 FloatArray = NDArray[np.float64]
+Vector = Sequence[float] | FloatArray
+"""A coordinate-ordered vector: a sequence of floats or a 1-D array."""
 
 
 @dataclass(frozen=True)
@@ -84,28 +85,28 @@ class Model:
 
     # -- matrix form, for analysis and tests -------------------------------------------------
 
-    def mass_matrix(self, q: Sequence[float]) -> FloatArray:
+    def mass_matrix(self, q: Vector) -> FloatArray:
         """M(q), kg m^2 (symmetric positive definite)."""
         values = self.spec.mass_matrix(*q, *self._mass_args)
         return np.array(values, dtype=float).reshape(self.dof, self.dof)
 
-    def bias(self, q: Sequence[float], qd: Sequence[float]) -> FloatArray:
+    def bias(self, q: Vector, qd: Vector) -> FloatArray:
         """h(q, q_dot) = C(q, q_dot) q_dot, the Coriolis and centrifugal terms, N m."""
         return np.array(self.spec.bias(*q, *qd, *self._mass_args), dtype=float)
 
-    def generalized_forces(self, qd: Sequence[float], torques: Sequence[float]) -> FloatArray:
+    def generalized_forces(self, qd: Vector, torques: Vector) -> FloatArray:
         """Q: damping on the passive body joints, motor torques on the legs."""
         p = self.parameters
         body = [-p.yaw_damping * qd[0]] if not self._has_roll else [
             -p.roll_damping * qd[0], -p.yaw_damping * qd[1]]
         return np.array([*body, torques[0], torques[1]], dtype=float)
 
-    def kinetic_energy(self, q: Sequence[float], qd: Sequence[float]) -> float:
+    def kinetic_energy(self, q: Vector, qd: Vector) -> float:
         """T = 1/2 q_dot^T M q_dot, J (the only energy: there is no gravity in these models)."""
         v = np.asarray(qd, dtype=float)
         return 0.5 * float(v @ self.mass_matrix(q) @ v)
 
-    def yaw_momentum(self, q: Sequence[float], qd: Sequence[float]) -> float:
+    def yaw_momentum(self, q: Vector, qd: Vector) -> float:
         """p_yaw = dT/d(yaw_rate): angular momentum about the world z axis through B, N m s.
 
         Yaw is cyclic and unactuated, so p_yaw is conserved without yaw damping.

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from itertools import pairwise
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -79,7 +80,7 @@ def integrate_prescribed_shape(
     times = np.linspace(0.0, duration, samples)
     y = np.zeros(2 * nb)
     chunks = []
-    for begin, end in zip(edges[:-1], edges[1:], strict=True):
+    for begin, end in pairwise(edges):
         inside = times[(times >= begin) & (times < end)]
         sol = solve_ivp(rhs, (begin, end), y, method="DOP853", rtol=rtol, atol=atol,
                         t_eval=np.append(inside, end))
@@ -99,4 +100,5 @@ def _leg_torque(model: Model, t: float, y: FloatArray,
     nb = model.body_dof
     q, qd, leg_acc = full(t, y)
     qdd = np.concatenate([rhs(t, y)[nb:], leg_acc])
-    return (model.mass_matrix(q) @ qdd + model.bias(q, qd))[nb:]
+    torque: FloatArray = (model.mass_matrix(q) @ qdd + model.bias(q, qd))[nb:]
+    return torque

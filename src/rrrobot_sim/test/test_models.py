@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -27,10 +28,10 @@ def rotation(q: np.ndarray, model: str) -> np.ndarray:
 def world_points(q: np.ndarray, model: str, p: RobotParameters) -> list[tuple[float, np.ndarray]]:
     """Each point mass and its world position, from DESIGN.md's geometry."""
     phi1, phi2 = q[-2], q[-1]
-    b, l = p.hip_offset, p.leg_length
+    b, length = p.hip_offset, p.leg_length
     body = [np.zeros(3), np.array([0, b, 0]), np.array([0, -b, 0])]
-    legs = [np.array([l * math.cos(phi1), b, l * math.sin(phi1)]),
-            np.array([l * math.cos(phi2), -b, l * math.sin(phi2)])]
+    legs = [np.array([length * math.cos(phi1), b, length * math.sin(phi1)]),
+            np.array([length * math.cos(phi2), -b, length * math.sin(phi2)])]
     r = rotation(q, model)
     return [(p.body_mass, r @ x) for x in body] + [(p.leg_mass, r @ x) for x in legs]
 
@@ -150,7 +151,7 @@ def test_roll_damping_dissipates_energy() -> None:
     model = Model("roll_yaw", RobotParameters(roll_damping=0.5, yaw_damping=0.5))
     _, states = free_run(model, 5.0)
     energies = [model.kinetic_energy(s.q, s.qd) for s in states]
-    assert all(b <= a + 1e-15 for a, b in zip(energies, energies[1:], strict=False))
+    assert all(b <= a + 1e-15 for a, b in itertools.pairwise(energies))
     # The free legs keep spinning and keep shaking the body, so the decay is slow but steady.
     assert energies[-1] < 0.8 * energies[0]
 

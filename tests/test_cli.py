@@ -1,0 +1,89 @@
+"""The rrrobot command line as a user runs it: subprocesses, exit codes, files."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rrrobot_msgs_py import names
+from rrrobot_msgs_py.bag import BagReader
+from rrrobot_msgs_py.messages import JointStateMsg
+
+RRROBOT = [sys.executable, "-m", "rrrobot_bringup.cli"]
+
+
+def rrrobot(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([*RRROBOT, *args], cwd=cwd, capture_output=True, text=True, timeout=300,
+                          env=dict(os.environ), check=False)
+
+
+def test_simulate_writes_a_bag_and_prints_a_summary(tmp_path: Path) -> None:
+    out = rrrobot("simulate", "--gait", "gait1", "--cycles", "1", "--output", "run.mcap",
+                  "--plot", "run.png", "-p", "kp:=2.5", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    for key in ("net_roll_rad", "net_yaw_rad", "translation_m", "max_tracking_error_rad",
+                "real_time_factor"):
+        assert key in out.stdout
+    reader = BagReader(tmp_path / "run.mcap")
+    info = reader.info
+    assert not info.truncated
+    assert set(info.topics) == {names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
+                                names.GAIT_REFERENCE, names.ODOM}
+    assert info.run_parameters["gait_controller.kp"] == "2.5"
+    assert info.run_parameters["gait_controller.gait"] == "gait1"
+    # 4 s cycle + 1 s settle at 200 Hz, plus the initial state
+    assert info.topics[names.JOINT_STATES].count == 1001
+    first = JointStateMsg.decode(next(reader.messages([names.JOINT_STATES])).data)
+    assert first.name == ("leg1_joint", "leg2_joint", "body_roll_joint", "body_yaw_joint")
+    assert (tmp_path / "run.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, reason", [
+    (["simulate", "--gait", "gait1", "-p", "kp:=-1"], "below its minimum"),
+    (["simulate", "-p", "gait:=moonwalk", "--cycles", "1"], "choose one of"),
+    (["simulate", "--gait", "hold"], "runs forever"),
+    (["simulate", "-p", "warp:=9"], "unknown parameter"),
+    (["simulate", "--params", "missing.yaml"], "cannot read params file"),
+    (["info", "missing.mcap"], "no such bag file"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], reason: str) -> None:
+    out = rrrobot(*args, cwd=tmp_path)
+    assert out.returncode == 2
+    assert reason in out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in out.stderr
+
+
+def test_info_reports_topics_and_parameters(tmp_path: Path) -> None:
+    assert rrrobot("simulate", "--gait", "gait2", "--cycles", "1", "-o", "g2.mcap", "-q",
+                   cwd=tmp_path).returncode == 0
+    out = rrrobot("info", "g2.mcap", cwd=tmp_path)
+    assert out.returncode == 0
+    assert "sensor_msgs/msg/JointState" in out.stdout and "Chunk compression: zstd" in out.stdout
+    assert "gait_controller.gait = gait2" in out.stdout
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes((tmp_path / "g2.mcap").read_bytes()[:40_000])
+    out = rrrobot("info", str(cut), cwd=tmp_path)
+    assert out.returncode == 0 and "truncated" in out.stdout
+
+
+def test_every_command_has_help(tmp_path: Path) -> None:
+    for command in ("simulate", "figures", "info"):
+        out = rrrobot(command, "--help", cwd=tmp_path)
+        assert out.returncode == 0 and "usage:" in out.stdout
+
+
+def test_figures(tmp_path: Path) -> None:
+    out = rrrobot("figures", "--out", "figs", "-q", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    produced = {p.name for p in (tmp_path / "figs").iterdir()}
+    for name in ("fig10_yaw_bracket.png", "fig12_inertias.png", "fig13_gait1_legs.png",
+                 "fig14_gait1_attitude.png", "fig15_gait2_legs.png", "fig16_gait2_attitude.png",
+                 "fig17_gait3.png", "results.csv", "results.md"):
+        assert name in produced
+    table = (tmp_path / "figs" / "results.md").read_text()
+    assert "gait2_prime" in table and "gait3" in table
