@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import re
 import sys
 
 import sympy as sp
@@ -99,14 +100,16 @@ SOLVE = {
 }
 
 PARAMETERS = "body_mass, leg_mass, leg_length, hip_offset"
+SQUARE = re.compile(r"\b([A-Za-z_][A-Za-z_0-9]*)\*\*2\b")
 
 
-def straight_line(outputs: list[sp.Expr], names: list[str], indent: str) -> list[str]:
+def straight_line(outputs: list[sp.Expr], names: list[str], indent: str, prefix: str = "x") -> list[str]:
     """Assignments computing ``outputs`` into ``names`` after common-subexpression elimination."""
-    replacements, reduced = sp.cse(outputs, symbols=sp.numbered_symbols("x"), optimizations="basic")
+    replacements, reduced = sp.cse(outputs, symbols=sp.numbered_symbols(prefix), optimizations="basic")
     lines = [f"{indent}{symbol} = {sp.pycode(expression)}" for symbol, expression in replacements]
     lines += [f"{indent}{name} = {sp.pycode(out)}" for name, out in zip(names, reduced, strict=True)]
-    return [line.replace("math.", "") for line in lines]
+    # x**2 -> x*x: float multiplication is several times cheaper than pow in CPython.
+    return [SQUARE.sub(r"\1*\1", line.replace("math.", "")) for line in lines]
 
 
 def hoist_parameters(
@@ -143,6 +146,37 @@ def hoist_parameters(
     return rewritten, hoisted, trig_definitions
 
 
+def bias_from_partials(
+    mass: sp.Matrix, q: list[sp.Symbol], qd: list[sp.Symbol]
+) -> tuple[list[tuple[sp.Symbol, sp.Expr]], list[sp.Expr]]:
+    """h through the partials of M, for the hot path: fewer operations than expanded h.
+
+    h_i = sum_jk dM_ij/dq_k qd_k qd_j - 1/2 sum_jl dM_jl/dq_i qd_j qd_l, with each nonzero
+    partial dM_ij/dq_k (i <= j) a named intermediate ``d<i><j>_<k>``.
+    """
+    n = len(q)
+    partials: dict[tuple[int, int, int], sp.Symbol] = {}
+    definitions = []
+    for i in range(n):
+        for j in range(i, n):
+            for k, qk in enumerate(q):
+                derivative = sp.diff(mass[i, j], qk)
+                if derivative != 0:
+                    symbol = sp.Symbol(f"d{i}{j}_{k}")
+                    partials[(i, j, k)] = symbol
+                    definitions.append((symbol, derivative))
+
+    def d(i: int, j: int, k: int) -> sp.Expr:
+        return partials.get((min(i, j), max(i, j), k), sp.Integer(0))
+
+    bias = []
+    for i in range(n):
+        h = sum(d(i, j, k) * qd[k] * qd[j] for j in range(n) for k in range(n))
+        h -= sp.Rational(1, 2) * sum(d(j, m, i) * qd[j] * qd[m] for j in range(n) for m in range(n))
+        bias.append(sp.expand(h))
+    return definitions, bias
+
+
 def emit_model(model: str, with_roll: bool) -> str:
     q, qd, mass, bias = equations(with_roll)
     n = len(q)
@@ -152,8 +186,10 @@ def emit_model(model: str, with_roll: bool) -> str:
     state = ", ".join(str(s) for s in q + qd)
     damping = "roll_damping, yaw_damping" if with_roll else "yaw_damping"
     needed = [0, 1, 2, 3, 5, 6, 7] if with_roll else [0, 1, 2]
+    partials, fast_bias = bias_from_partials(mass, q, qd)
     fast_outputs, constants, trig = hoist_parameters(
-        [mass_entries[k] for k in needed] + list(bias), q, qd)
+        [mass_entries[k] for k in needed] + [e for _, e in partials], q, qd)
+    fast_names = [m_names[k] for k in needed] + [str(sym) for sym, _ in partials]
     out = [
         f"def {model}_mass_matrix({', '.join(map(str, q))}, {PARAMETERS}):",
         f'    """Mass matrix M(q) of the {model} model, row-major {n}x{n}, kg m^2."""',
@@ -171,10 +207,13 @@ def emit_model(model: str, with_roll: bool) -> str:
         f'    """q_ddot(q, q_dot, tau1, tau2) of the {model} model for fixed parameters."""',
         "    inv_d = 1.0 / (leg_mass * leg_length**2)",
         *(f"    {s} = {sp.pycode(e)}" for s, e in constants),
+        "    # Closure variables are faster to look up than module globals in the hot path.",
+        "    local_sin, local_cos = sin, cos",
         "",
         f"    def acceleration({state}, tau1, tau2):",
-        *(f"        {s} = {sp.pycode(e).replace('math.', '')}" for s, e in trig),
-        *straight_line(fast_outputs, [m_names[k] for k in needed] + h_names, "        "),
+        *(f"        {s} = {sp.pycode(e).replace('math.', 'local_')}" for s, e in trig),
+        *straight_line(fast_outputs, fast_names, "        "),
+        *straight_line(fast_bias, h_names, "        ", prefix="y"),
         *("    " + line for line in SOLVE[model].splitlines()),
         "",
         "    return acceleration",
@@ -187,14 +226,15 @@ def emit_rk4(model: str, names: list[str]) -> str:
     rates = [f"{n}_rate" for n in names]
     indent = " " * 12
 
-    def call(suffix: str) -> str:
+    def call(stage: int, suffix: str) -> str:
         args = ", ".join([n + suffix for n in names] + [r + suffix for r in rates])
-        return f"acceleration({args}, tau1, tau2)"
+        results = ", ".join(f"a{stage}_{i}" for i in range(len(names)))
+        return f"{indent}{results} = acceleration({args}, tau1, tau2)"
 
-    def stage(tag: str, factor: str, rate_suffix: str, accel: str) -> list[str]:
+    def stage(tag: str, factor: str, rate_suffix: str, accel: int) -> list[str]:
         lines = [f"{indent}{n}_{tag} = {n} + {factor} * {r}{rate_suffix}"
                  for n, r in zip(names, rates, strict=True)]
-        lines += [f"{indent}{r}_{tag} = {r} + {factor} * {accel}[{i}]" for i, r in enumerate(rates)]
+        lines += [f"{indent}{r}_{tag} = {r} + {factor} * a{accel}_{i}" for i, r in enumerate(rates)]
         return lines
 
     out = [
@@ -206,16 +246,16 @@ def emit_rk4(model: str, names: list[str]) -> str:
         "        half = 0.5 * h",
         "        sixth = h / 6.0",
         "        for _ in range(count):",
-        f"{indent}a1 = {call('')}",
-        *stage("2", "half", "", "a1"),
-        f"{indent}a2 = {call('_2')}",
-        *stage("3", "half", "_2", "a2"),
-        f"{indent}a3 = {call('_3')}",
-        *stage("4", "h", "_3", "a3"),
-        f"{indent}a4 = {call('_4')}",
+        call(1, ""),
+        *stage("2", "half", "", 1),
+        call(2, "_2"),
+        *stage("3", "half", "_2", 2),
+        call(3, "_3"),
+        *stage("4", "h", "_3", 3),
+        call(4, "_4"),
         *(f"{indent}{n} += sixth * ({r} + 2.0 * ({r}_2 + {r}_3) + {r}_4)"
           for n, r in zip(names, rates, strict=True)),
-        *(f"{indent}{r} += sixth * (a1[{i}] + 2.0 * (a2[{i}] + a3[{i}]) + a4[{i}])"
+        *(f"{indent}{r} += sixth * (a1_{i} + 2.0 * (a2_{i} + a3_{i}) + a4_{i})"
           for i, r in enumerate(rates)),
         f"        return ({', '.join(names + rates)})",
         "",
