@@ -89,6 +89,39 @@ def _run_metadata(config, command: str) -> dict[str, str]:  # type: ignore[no-un
     return {"command": command, **version_info(), **config.flat()}
 
 
+def cmd_launch(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.launch import launch
+    from rrrobot_bringup.offline import format_summary, summary
+    from rrrobot_bringup.progress import ProgressBar
+
+    config = _config(args, args.cycles)
+    if args.duration is not None and args.duration <= 0:
+        raise UsageError(f"--duration must be > 0 s, got {args.duration}")
+    namespace = args.namespace.strip("/")
+    namespace = f"/{namespace}" if namespace else ""
+    bar = ProgressBar("launch", enabled=not args.quiet and args.duration is not None)
+    mode = "realtime" if args.realtime else "lockstep"
+    print(f"rrrobot launch: {config.gait['gait']} on {config.simulator['model']}, {mode}"
+          + (f", {args.duration:g} s of sim time" if args.duration else ", Ctrl-C to stop"), flush=True)
+    outcome = launch(config, duration=args.duration, realtime=args.realtime, namespace=namespace,
+                     progress=bar.update, log_dir=Path(args.log_dir) if args.log_dir else None)
+    bar.close()
+    print(f"stopped: {outcome.reason}")
+    if outcome.result is None:
+        print("no state received from the simulator", file=sys.stderr)
+        return 1
+    print(format_summary(summary(outcome.result)))
+    if args.plot:
+        from rrrobot_bringup.plots import plot_run
+
+        print(f"  plot                     {plot_run(outcome.result, Path(args.plot))}")
+    failed = {n: c for n, c in outcome.exit_codes.items() if c not in (0, None)}
+    if failed or outcome.reason not in ("finished", "interrupted"):
+        print(f"nodes that failed: {failed or outcome.reason}", file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     from rrrobot_bringup.figures import make_figures
     from rrrobot_bringup.progress import ProgressBar
@@ -128,6 +161,20 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
     sim.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     sim.set_defaults(func=cmd_simulate)
+
+    lau = sub.add_parser("launch", help="start simulator, gait controller and odometry over ROS 2",
+                         description="The whole stack as separate node processes on DDS; stops "
+                                     "after --duration sim seconds or on Ctrl-C, then a summary.")
+    _add_run_options(lau)
+    lau.add_argument("--cycles", type=int, help="gait cycles, then hold the start pose (0 = forever)")
+    lau.add_argument("--duration", type=float, help="sim seconds to run (default: until Ctrl-C)")
+    lau.add_argument("--realtime", action="store_true",
+                     help="pace by the wall clock with the command watchdog (default: lockstep)")
+    lau.add_argument("--namespace", default="", help="namespace of every node and topic")
+    lau.add_argument("--log-dir", help="keep each node's output in DIR/NODE.log")
+    lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
+    lau.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+    lau.set_defaults(func=cmd_launch)
 
     fig = sub.add_parser("figures", help="regenerate the paper's figures and result table",
                          description="Figs. 10, 12, 13-17 of the paper and a table of net roll, "

@@ -56,7 +56,7 @@ class RunResult:
     @property
     def tracking_error(self) -> float:
         """Largest |reference - leg angle| over the run, rad."""
-        return float(np.max(np.abs(self.reference - self.legs)))
+        return float(np.nanmax(np.abs(self.reference - self.legs)))
 
 
 def default_duration(config: RunConfig, settle: float) -> float:

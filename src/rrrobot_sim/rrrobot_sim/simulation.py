@@ -99,10 +99,27 @@ class Simulation:
         self.initial_legs = (float(initial_legs[0]), float(initial_legs[1]))
         self.reset()
 
-    def reset(self) -> None:
-        """Back to rest at the initial pose, time zero."""
+    def reconfigure(self, *, model: Model | None = None, physics_rate: float | None = None,
+                    torque_limit: float | None = None) -> None:
+        """Change damping or masses (a new model of the same kind), rate or limit; keep the state."""
+        if model is not None:
+            if model.name != self.model.name:
+                raise ValueError(f"cannot switch a running {self.model.name} simulation to {model.name}")
+            self.model = model
+        if physics_rate is not None:
+            if not (math.isfinite(physics_rate) and physics_rate > 0.0):
+                raise ValueError(f"physics_rate must be > 0 Hz, got {physics_rate}")
+            self.physics_rate = float(physics_rate)
+        if torque_limit is not None:
+            if not (math.isfinite(torque_limit) and torque_limit > 0.0):
+                raise ValueError(f"torque_limit must be > 0 N m, got {torque_limit}")
+            self.torque_limit = float(torque_limit)
+
+    def reset(self, *, keep_time: bool = False) -> None:
+        """Back to rest at the initial pose; time restarts at zero unless ``keep_time``."""
         self._x = [0.0] * self.model.body_dof + list(self.initial_legs) + [0.0] * self.model.dof
-        self._time_ns = 0
+        if not keep_time:
+            self._time_ns = 0
         self._effort = (0.0, 0.0)
 
     @property

@@ -1,0 +1,224 @@
+"""``rrrobot launch``: the whole stack as separate processes, like ``ros2 launch`` would.
+
+The simulator, gait controller and odometry each run as their own process (the executables
+``ros2 run`` starts), configured through ``--ros-args --params-file``. The launcher itself
+runs a small monitor node on sim time that collects what a user would look at, stops the
+stack after ``--duration`` sim seconds (or on Ctrl-C, or when a node dies) and prints the
+same summary as ``rrrobot simulate``.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from rrrobot_bringup.config import RunConfig
+from rrrobot_bringup.offline import RunResult
+from rrrobot_msgs_py import names
+
+NODES = {
+    "simulator": "rrrobot_sim.simulator_node",
+    "gait_controller": "rrrobot_gaits.gait_node",
+    "odometry": "rrrobot_estimator.odometry_node",
+}
+NANOSECONDS = 1_000_000_000
+SHUTDOWN_GRACE = 5.0
+
+
+def node_parameters(config: RunConfig, realtime: bool) -> dict[str, dict[str, Any]]:
+    """The parameters each process gets in its params file."""
+    values = {node: dict(table) for node, table in config.values.items()}
+    sim = values["simulator"]
+    sim["lockstep"] = not realtime
+    sim["initial_leg_angles"] = list(config.initial_legs())
+    return values
+
+
+def write_params_files(values: dict[str, dict[str, Any]], directory: Path) -> dict[str, Path]:
+    files = {}
+    for node, params in values.items():
+        path = directory / f"{node}.yaml"
+        path.write_text(yaml.safe_dump({"/**": {"ros__parameters": params}}, sort_keys=False))
+        files[node] = path
+    return files
+
+
+def node_command(node: str, params_file: Path, namespace: str) -> list[str]:
+    command = [sys.executable, "-m", NODES[node], "--ros-args", "--params-file", str(params_file)]
+    if namespace:
+        command += ["-r", f"__ns:={namespace}"]
+    return command
+
+
+@dataclass
+class Collected:
+    """Samples keyed by stamp (ns), joined into a RunResult at the end."""
+
+    states: dict[int, tuple[float, ...]] = field(default_factory=dict)
+    references: dict[int, tuple[float, float]] = field(default_factory=dict)
+    torques: dict[int, tuple[float, float]] = field(default_factory=dict)
+    odom: dict[int, tuple[float, float]] = field(default_factory=dict)
+    first_wall: float | None = None
+    last_wall: float = 0.0
+    latest_ns: int = 0
+
+    def result(self, config: RunConfig) -> RunResult | None:
+        stamps = sorted(self.states)
+        if not stamps:
+            return None
+
+        def column(source: dict[int, tuple[float, ...]], width: int) -> np.ndarray:
+            return np.array([source.get(t, (np.nan,) * width) for t in stamps], dtype=float)
+
+        state = column(self.states, 6)
+        wall = self.last_wall - (self.first_wall or self.last_wall)
+        return RunResult(
+            config=config, time=np.array(stamps, dtype=float) / NANOSECONDS,
+            legs=state[:, 0:2], leg_rates=state[:, 2:4], roll=state[:, 4], yaw=state[:, 5],
+            reference=column(self.references, 2), torque=column(self.torques, 2),
+            odom=_forward_fill(column(self.odom, 2)), wall_seconds=wall)
+
+
+def _forward_fill(values: np.ndarray) -> np.ndarray:
+    out = values.copy()
+    for k in range(1, len(out)):
+        if np.isnan(out[k]).any():
+            out[k] = out[k - 1]
+    out[np.isnan(out)] = 0.0
+    return out
+
+
+class Monitor:
+    """A node in the launcher process that watches the stack on sim time."""
+
+    def __init__(self, namespace: str) -> None:
+        from rclpy.node import Node
+
+        from rrrobot_msgs_py.messages import JointStateMsg, OdometryMsg
+        from rrrobot_msgs_py.ros import msg_type, sim_time_override, topic_qos
+
+        self.data = Collected()
+        self.node = Node("rrrobot_launch_monitor", namespace=namespace or None,
+                         parameter_overrides=sim_time_override())
+        data = self.data
+
+        def on_state(raw: bytes) -> None:
+            msg = JointStateMsg.decode(raw)
+            pos, vel = msg.by_name("position"), msg.by_name("velocity")
+            leg1, leg2 = names.LEG_JOINTS
+            data.states[msg.stamp_ns] = (pos[leg1], pos[leg2], vel[leg1], vel[leg2],
+                                         pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0))
+            now = time.perf_counter()
+            data.first_wall = data.first_wall if data.first_wall is not None else now
+            data.last_wall = now
+            data.latest_ns = max(data.latest_ns, msg.stamp_ns)
+
+        def on_reference(raw: bytes) -> None:
+            msg = JointStateMsg.decode(raw)
+            data.references[msg.stamp_ns] = (msg.position[0], msg.position[1])
+
+        def on_command(raw: bytes) -> None:
+            msg = JointStateMsg.decode(raw)
+            effort = msg.by_name("effort")
+            data.torques[msg.stamp_ns] = (effort.get(names.LEG_JOINTS[0], 0.0),
+                                          effort.get(names.LEG_JOINTS[1], 0.0))
+
+        def on_odom(raw: bytes) -> None:
+            msg = OdometryMsg.decode(raw)
+            data.odom[msg.stamp_ns] = (msg.position[0], msg.position[1])
+
+        for topic, callback in ((names.JOINT_STATES, on_state), (names.GAIT_REFERENCE, on_reference),
+                                (names.JOINT_COMMANDS, on_command), (names.ODOM, on_odom)):
+            self.node.create_subscription(msg_type(topic), topic, callback, topic_qos(topic), raw=True)
+
+
+@dataclass
+class LaunchOutcome:
+    result: RunResult | None
+    reason: str
+    exit_codes: dict[str, int | None]
+
+
+def launch(
+    config: RunConfig,
+    *,
+    duration: float | None,
+    realtime: bool = False,
+    namespace: str = "",
+    progress: Callable[[float, float], None] | None = None,
+    log_dir: Path | None = None,
+) -> LaunchOutcome:
+    """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    values = node_parameters(config, realtime)
+    with tempfile.TemporaryDirectory(prefix="rrrobot-launch-") as tmp:
+        files = write_params_files(values, Path(tmp))
+        logs = log_dir or Path(tmp)
+        logs.mkdir(parents=True, exist_ok=True)
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        monitor = Monitor(namespace)
+        executor = SingleThreadedExecutor()
+        executor.add_node(monitor.node)
+        processes: dict[str, subprocess.Popen[bytes]] = {}
+        reason = "finished"
+        previous_term = signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            for node in ("odometry", "gait_controller", "simulator"):
+                log = (logs / f"{node}.log").open("wb")
+                processes[node] = subprocess.Popen(
+                    node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
+                    env=dict(os.environ), start_new_session=True)
+            end_ns = None if duration is None else round(duration * NANOSECONDS)
+            while True:
+                executor.spin_once(timeout_sec=0.05)
+                if progress is not None and duration:
+                    progress(monitor.data.latest_ns / NANOSECONDS, duration)
+                if end_ns is not None and monitor.data.latest_ns >= end_ns:
+                    break
+                dead = [n for n, p in processes.items() if p.poll() is not None]
+                if dead:
+                    reason = f"{', '.join(dead)} exited early (see {logs}/{dead[0]}.log)"
+                    break
+        except KeyboardInterrupt:
+            reason = "interrupted"
+        finally:
+            signal.signal(signal.SIGTERM, previous_term)
+            exit_codes = _stop(processes)
+            executor.shutdown()
+            monitor.node.destroy_node()
+            rclpy.try_shutdown()
+    return LaunchOutcome(monitor.data.result(config), reason, exit_codes)
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def _stop(processes: dict[str, subprocess.Popen[bytes]]) -> dict[str, int | None]:
+    """SIGINT every node (the gait controller then sends a zero command), then wait, then kill."""
+    for process in processes.values():
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+    deadline = time.monotonic() + SHUTDOWN_GRACE
+    codes: dict[str, int | None] = {}
+    for name, process in processes.items():
+        try:
+            codes[name] = process.wait(timeout=max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            process.kill()
+            codes[name] = process.wait()
+    return codes

@@ -1,0 +1,175 @@
+"""The ``gait_controller`` node: tracks the selected gait with the PD law, on sim time.
+
+It answers ``joint_states`` with ``joint_commands`` stamped with the time of the state it
+answers (at most ``control_rate`` answers per sim second), and publishes the reference on
+``gait_reference``. The gait changes at runtime through the latched ``gait`` topic or the
+``gait`` parameter, with a smooth move from the current pose; ``leg_targets`` drive the
+``manual`` gait; gains and Gait 3's shape are retunable live. Unknown gait names and bad
+targets are refused with the list of valid gaits (log and /diagnostics) and the current gait
+goes on. On shutdown it sends a zero torque command.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from rclpy.node import Node
+
+from rrrobot_gaits.controller import GaitController
+from rrrobot_gaits.gaits import Gait3Settings, GaitError
+from rrrobot_gaits.pd import PDGains
+from rrrobot_msgs_py import conversions, names
+from rrrobot_msgs_py.cdr import CdrError
+from rrrobot_msgs_py.messages import DiagnosticStatusMsg, JointStateMsg, StringMsg
+from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
+from rrrobot_msgs_py.ros import (
+    Diagnostics,
+    ParameterBinder,
+    msg_type,
+    sim_time_override,
+    spin_node,
+    topic_qos,
+)
+
+NANOSECONDS = 1_000_000_000
+GAIN_PARAMETERS = {"kp", "kd", "torque_limit", "feedforward_inertia"}
+GAIT3_PARAMETERS = {"amplitude", "frequency", "phase", "offset", "ramp_time"}
+
+
+def gains_of(values: dict[str, Any]) -> PDGains:
+    return PDGains(kp=values["kp"], kd=values["kd"], torque_limit=values["torque_limit"],
+                   feedforward_inertia=values["feedforward_inertia"])
+
+
+def gait3_of(values: dict[str, Any]) -> Gait3Settings:
+    return Gait3Settings(amplitude=values["amplitude"], frequency=values["frequency"],
+                         phase=(values["phase"][0], values["phase"][1]),
+                         offset=(values["offset"][0], values["offset"][1]),
+                         ramp_time=values["ramp_time"])
+
+
+class GaitControllerNode(Node):
+    def __init__(self) -> None:
+        super().__init__("gait_controller", parameter_overrides=sim_time_override())
+        self.params = ParameterBinder(self, GAIT_CONTROLLER, self._on_parameters)
+        v = self.params.values
+        self.controller = GaitController(v["gait"], cycles=v["cycles"], gait3=gait3_of(v),
+                                         gains=gains_of(v))
+        self.diagnostics = Diagnostics(self, "rrrobot_gaits")
+        self._command_pub = self.create_publisher(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
+                                                  topic_qos(names.JOINT_COMMANDS))
+        self._reference_pub = self.create_publisher(msg_type(names.GAIT_REFERENCE), names.GAIT_REFERENCE,
+                                                    topic_qos(names.GAIT_REFERENCE))
+        self.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES, self._on_state,
+                                 topic_qos(names.JOINT_STATES), raw=True)
+        self.create_subscription(msg_type(names.GAIT), names.GAIT, self._on_gait_topic,
+                                 topic_qos(names.GAIT), raw=True)
+        self.create_subscription(msg_type(names.LEG_TARGETS), names.LEG_TARGETS, self._on_targets,
+                                 topic_qos(names.LEG_TARGETS), raw=True)
+        self._last_answer_ns: int | None = None
+        self._last_state: JointStateMsg | None = None
+        self.get_logger().info(f"tracking {v['gait']} (kp {v['kp']:g}, kd {v['kd']:g}), "
+                               f"at most {v['control_rate']:g} Hz")
+
+    # -- helpers --------------------------------------------------------------------------------
+
+    def _now(self) -> tuple[float, tuple[float, float]]:
+        """Time of the latest state (s) and the legs' pose then."""
+        if self._last_state is None:
+            return self.get_clock().now().nanoseconds / NANOSECONDS, (0.0, 0.0)
+        pos = self._last_state.by_name("position")
+        return (self._last_state.stamp_ns / NANOSECONDS,
+                (pos.get(names.LEG_JOINTS[0], 0.0), pos.get(names.LEG_JOINTS[1], 0.0)))
+
+    def _reject(self, key: str, message: str) -> None:
+        stamp = self._last_state.stamp_ns if self._last_state else 0
+        self.diagnostics.report(DiagnosticStatusMsg.WARN, key, message, stamp)
+
+    # -- inputs ---------------------------------------------------------------------------------
+
+    def _on_state(self, data: bytes) -> None:
+        try:
+            msg = JointStateMsg.decode(data)
+        except CdrError as exc:
+            self._reject("rejected joint_states", str(exc))
+            return
+        pos, vel = msg.by_name("position"), msg.by_name("velocity")
+        try:
+            legs = (pos[names.LEG_JOINTS[0]], pos[names.LEG_JOINTS[1]])
+            rates = (vel[names.LEG_JOINTS[0]], vel[names.LEG_JOINTS[1]])
+        except KeyError:
+            self._reject("rejected joint_states", f"joint_states lacks {list(names.LEG_JOINTS)}")
+            return
+        if not all(math.isfinite(x) for x in (*legs, *rates)):
+            self._reject("rejected joint_states", "non-finite leg state")
+            return
+        self._last_state = msg
+        period_ns = NANOSECONDS / float(self.params.values["control_rate"])
+        last = self._last_answer_ns
+        # Answer every state at least 1/control_rate after the last answer (1 us of slack for
+        # rounding); a state with the same stamp again (a lockstep resend) is answered again.
+        if last is not None and msg.stamp_ns != last and msg.stamp_ns - last < period_ns - 1000:
+            return
+        t = msg.stamp_ns / NANOSECONDS
+        torques, reference = self.controller.command(t, legs, rates)
+        self._last_answer_ns = msg.stamp_ns
+        self._command_pub.publish(conversions.leg_command(msg.stamp_ns, torques).encode())
+        self._reference_pub.publish(conversions.leg_reference(
+            msg.stamp_ns, reference.position, reference.velocity).encode())
+
+    def _on_gait_topic(self, data: bytes) -> None:
+        try:
+            name = StringMsg.decode(data).data
+        except CdrError as exc:
+            self._reject("rejected gait", str(exc))
+            return
+        self._select(name)
+
+    def _select(self, name: str) -> bool:
+        t, pose = self._now()
+        try:
+            self.controller.select(name, t, pose)
+        except GaitError as exc:
+            self._reject("rejected gait", str(exc))
+            return False
+        self.get_logger().info(f"gait {name} from legs ({pose[0]:.3f}, {pose[1]:.3f}) at t = {t:.3f} s")
+        return True
+
+    def _on_targets(self, data: bytes) -> None:
+        try:
+            msg = JointStateMsg.decode(data)
+            by_name = msg.by_name("position")
+            targets = (by_name[names.LEG_JOINTS[0]], by_name[names.LEG_JOINTS[1]])
+            t, _ = self._now()
+            self.controller.set_leg_targets(targets, t)
+        except KeyError:
+            self._reject("rejected leg_targets", f"leg_targets needs positions for {list(names.LEG_JOINTS)}")
+        except (CdrError, GaitError) as exc:
+            self._reject("rejected leg_targets", str(exc))
+
+    def _on_parameters(self, changes: dict[str, Any]) -> None:
+        merged = {**self.params.values, **changes}
+        if GAIN_PARAMETERS & changes.keys():
+            self.controller.set_gains(gains_of(merged))
+        if "cycles" in changes:
+            self.controller.cycles = merged["cycles"]
+        if GAIT3_PARAMETERS & changes.keys():
+            t, pose = self._now()
+            self.controller.set_gait3(gait3_of(merged), t, pose)
+        if "gait" in changes:
+            t, pose = self._now()
+            self.controller.select(merged["gait"], t, pose)  # GaitError refuses the change
+
+    def on_shutdown(self) -> None:
+        """Leave the motors unpowered: a zero command answering the last state."""
+        stamp = self._last_state.stamp_ns if self._last_state else 0
+        self._command_pub.publish(conversions.leg_command(stamp, (0.0, 0.0)).encode())
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin_node(GaitControllerNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

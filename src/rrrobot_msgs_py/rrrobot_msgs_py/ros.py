@@ -1,0 +1,204 @@
+"""The rclpy side of the contract: QoS profiles, declared parameters, diagnostics, node mains.
+
+Only the nodes import this module; the cores never do. Messages travel as the CDR bytes of
+:mod:`rrrobot_msgs_py.messages` (rclpy publishes ``bytes`` raw and raw subscriptions hand
+them over undecoded), so nodes, offline runs and bags share one codec.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+import signal
+import sys
+import time
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import rclpy
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from rrrobot_msgs_py import names
+from rrrobot_msgs_py.messages import DiagnosticArrayMsg, DiagnosticStatusMsg
+from rrrobot_msgs_py.parameters import ParameterSpec, ParameterValueError
+from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
+
+
+def qos_profile(spec: QosSpec) -> QoSProfile:
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=spec.depth,
+        reliability=(ReliabilityPolicy.RELIABLE if spec.reliability == "reliable"
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if spec.durability == "transient_local"
+                    else DurabilityPolicy.VOLATILE),
+    )
+
+
+def topic_qos(topic: str) -> QoSProfile:
+    return qos_profile(TOPIC_QOS[topic])
+
+
+def message_class(type_name: str) -> type:
+    """The rclpy message class of ``pkg/msg/Type``."""
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)  # type: ignore[no-any-return]
+
+
+def msg_type(topic: str) -> type:
+    return message_class(names.TOPIC_TYPES[topic])
+
+
+_PARAMETER_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL,
+    "int": ParameterType.PARAMETER_INTEGER,
+    "float": ParameterType.PARAMETER_DOUBLE,
+    "str": ParameterType.PARAMETER_STRING,
+    "float_list": ParameterType.PARAMETER_DOUBLE_ARRAY,
+}
+
+
+def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
+    d = ParameterDescriptor(name=spec.name, type=_PARAMETER_TYPES[spec.kind],
+                            description=spec.describe(), read_only=spec.read_only)
+    if spec.kind == "float" and (spec.low is not None or spec.high is not None):
+        d.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.low if spec.low is not None else -math.inf),
+            to_value=float(spec.high if spec.high is not None else math.inf), step=0.0)]
+    if spec.kind == "int" and (spec.low is not None or spec.high is not None):
+        d.integer_range = [IntegerRange(
+            from_value=int(spec.low if spec.low is not None else -(2**63)),
+            to_value=int(spec.high if spec.high is not None else 2**63 - 1), step=1)]
+    if spec.choices:
+        d.additional_constraints = f"one of: {', '.join(spec.choices)}"
+    return d
+
+
+class ParameterBinder:
+    """Declares a node's parameters from a table and validates every change.
+
+    ``on_change(changes)`` gets the validated new values; if it raises ValueError the whole
+    set is refused with that reason and the old values stay.
+    """
+
+    def __init__(self, node: Node, table: Mapping[str, ParameterSpec],
+                 on_change: Callable[[dict[str, Any]], None]) -> None:
+        self._node = node
+        self._table = table
+        self._on_change = on_change
+        self.values: dict[str, Any] = {}
+        for name, spec in table.items():
+            default: Any = spec.default
+            if spec.kind == "float_list" and not default:
+                default = Parameter.Type.DOUBLE_ARRAY  # an empty list has no type of its own
+            value = node.declare_parameter(name, default, descriptor(spec)).value
+            if value is None:
+                value = []
+            try:
+                self.values[name] = spec.validate(list(value) if spec.kind == "float_list" else value)
+            except ParameterValueError as exc:
+                raise SystemExit(f"{node.get_name()}: {exc}") from exc
+        node.add_on_set_parameters_callback(self._callback)
+
+    def _callback(self, parameters: list[Parameter]) -> SetParametersResult:
+        changes: dict[str, Any] = {}
+        try:
+            for parameter in parameters:
+                spec = self._table.get(parameter.name)
+                if spec is None:
+                    continue  # use_sim_time and other parameters rclpy owns
+                value = parameter.value
+                if spec.kind == "float_list":
+                    value = list(value) if value is not None else []
+                elif spec.kind == "float" and isinstance(value, int) and not isinstance(value, bool):
+                    value = float(value)
+                changes[parameter.name] = spec.validate(value)
+            if changes:
+                self._on_change(changes)
+        except ValueError as exc:
+            self._node.get_logger().warning(f"parameter change refused: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.values.update(changes)
+        return SetParametersResult(successful=True)
+
+
+class Diagnostics:
+    """Publishes DiagnosticStatus on /diagnostics and logs it; repeats are rate limited."""
+
+    def __init__(self, node: Node, component: str, min_interval: float = 1.0) -> None:
+        self._node = node
+        self._component = component
+        self._min_interval = min_interval
+        self._last: dict[str, float] = {}
+        self._publisher = node.create_publisher(msg_type(names.DIAGNOSTICS), names.DIAGNOSTICS,
+                                                topic_qos(names.DIAGNOSTICS))
+        self.counts: dict[str, int] = {}
+
+    def report(self, level: int, key: str, message: str, stamp_ns: int,
+               values: Mapping[str, object] | None = None) -> None:
+        self.counts[key] = self.counts.get(key, 0) + 1
+        now = time.monotonic()
+        if now - self._last.get(key, -math.inf) < self._min_interval:
+            return
+        self._last[key] = now
+        status = DiagnosticStatusMsg(
+            level=level, name=f"{self._node.get_fully_qualified_name()}: {key}", message=message,
+            hardware_id=self._component,
+            values=tuple((k, str(v)) for k, v in {**(values or {}), "count": self.counts[key]}.items()))
+        self._publisher.publish(DiagnosticArrayMsg(stamp_ns, (status,)).encode())
+        log = self._node.get_logger()
+        (log.error if level >= DiagnosticStatusMsg.ERROR else log.warning)(f"{key}: {message}")
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
+    """The body of every node's ``main()``: init, spin, clean shutdown on Ctrl-C or SIGTERM.
+
+    rclpy's own signal handler would shut the context down before the node can say goodbye;
+    with it off, SIGINT and SIGTERM raise KeyboardInterrupt here, the node's ``on_shutdown``
+    (a zero torque command, for instance) still reaches the wire, then everything is torn down.
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    signal.signal(signal.SIGINT, _raise_interrupt)  # also when started in the background
+    node: Node | None = None
+    status = 0
+    try:
+        node = node_factory()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)  # returns often enough to see signals
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except SystemExit as exc:
+        if exc.code not in (None, 0):
+            print(exc.code, file=sys.stderr)
+            status = 2
+    finally:
+        if node is not None:
+            shutdown = getattr(node, "on_shutdown", None)
+            if shutdown is not None and rclpy.ok():
+                shutdown()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return status
+
+
+def sim_time_override() -> list[Parameter]:
+    """Every node but the simulator runs on /clock (DESIGN.md)."""
+    return [Parameter("use_sim_time", Parameter.Type.BOOL, True)]

@@ -1,0 +1,214 @@
+"""The ``simulator`` node: RRRobot's hardware stand-in on ROS 2.
+
+It owns the simulation clock and publishes ``/clock``, ``joint_states`` (legs, then the passive
+body joints) and ``imu``, all stamped with the simulated measurement time, and takes leg
+torques on ``joint_commands``. The constrained models have no position, so ``ground_truth``
+is not published by them.
+
+Modes (parameter ``lockstep``):
+
+- lockstep: after publishing the state at t_k the simulator waits for the command stamped
+  t_k, then holds it for one step (1 / ``publish_rate``) and publishes t_k+1. Deterministic:
+  the same parameters give the same state sequence. If no answer comes within
+  ``LOCKSTEP_RESEND`` s of wall time, the state is sent again (a controller that joined late,
+  a lost sample).
+- realtime: a wall-clock timer steps at ``publish_rate`` with the latest command; a command
+  older than ``command_timeout`` (wall time) becomes zero torque, reported on /diagnostics.
+
+Services: ``~/reset`` (std_srvs/Trigger) puts the robot back at rest at its initial pose while
+time keeps running (a clock that jumps back confuses every node on sim time);
+``~/pause`` (std_srvs/SetBool) stops and restarts time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+from rclpy.node import Node
+from std_srvs.srv import SetBool, Trigger
+
+from rrrobot_msgs_py import conversions, names
+from rrrobot_msgs_py.cdr import CdrError
+from rrrobot_msgs_py.messages import ClockMsg, DiagnosticStatusMsg, JointStateMsg
+from rrrobot_msgs_py.parameters import SIMULATOR
+from rrrobot_msgs_py.ros import Diagnostics, ParameterBinder, msg_type, spin_node, topic_qos
+from rrrobot_sim.models import Model
+from rrrobot_sim.parameters import RobotParameters
+from rrrobot_sim.simulation import NANOSECONDS, CommandError, DivergenceError, Simulation
+
+LOCKSTEP_RESEND = 0.5
+"""Wall seconds without an answer before lockstep publishes the same state again."""
+LOCKSTEP_FIRST_RESEND = 0.05
+"""The same before the first answer: discovery takes tens of milliseconds."""
+
+
+def robot_parameters(values: dict[str, Any]) -> RobotParameters:
+    return RobotParameters(
+        body_mass=values["body_mass"], leg_mass=values["leg_mass"], leg_length=values["leg_length"],
+        hip_offset=values["hip_offset"], roll_damping=values["roll_damping"],
+        yaw_damping=values["yaw_damping"])
+
+
+class SimulatorNode(Node):
+    def __init__(self) -> None:
+        super().__init__("simulator")
+        self.params = ParameterBinder(self, SIMULATOR, self._on_parameters)
+        v = self.params.values
+        legs = v["initial_leg_angles"] or [0.0, 0.0]
+        self.sim = Simulation(Model(v["model"], robot_parameters(v)), physics_rate=v["physics_rate"],
+                              torque_limit=v["torque_limit"], initial_legs=(legs[0], legs[1]))
+        self.diagnostics = Diagnostics(self, "rrrobot_sim")
+        self._clock_pub = self.create_publisher(msg_type(names.CLOCK), names.CLOCK, topic_qos(names.CLOCK))
+        self._state_pub = self.create_publisher(msg_type(names.JOINT_STATES), names.JOINT_STATES,
+                                                topic_qos(names.JOINT_STATES))
+        self._imu_pub = self.create_publisher(msg_type(names.IMU), names.IMU, topic_qos(names.IMU))
+        self.create_subscription(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS, self._on_command,
+                                 topic_qos(names.JOINT_COMMANDS), raw=True)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        self.create_service(SetBool, "~/pause", self._on_pause)
+        self.paused = False
+        self._command = (0.0, 0.0)
+        self._command_wall = -math.inf
+        self._watchdog_tripped = False
+        self._last_publish_wall = time.monotonic()
+        self.steps = 0
+        self.watchdog_trips = 0
+        self._timer = self.create_timer(self._timer_period(), self._on_timer)
+        self._publish_state()
+        mode = "lockstep" if v["lockstep"] else "realtime"
+        self.get_logger().info(f"{v['model']} model, {mode}, {v['publish_rate']:g} Hz steps, "
+                               f"RK4 at {v['physics_rate']:g} Hz")
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _timer_period(self) -> float:
+        v = self.params.values
+        return LOCKSTEP_FIRST_RESEND if v["lockstep"] else 1.0 / v["publish_rate"]
+
+    def _on_parameters(self, changes: dict[str, Any]) -> None:
+        merged = {**self.params.values, **changes}
+        if {"roll_damping", "yaw_damping"} & changes.keys():
+            self.sim.reconfigure(model=Model(merged["model"], robot_parameters(merged)))
+        if "physics_rate" in changes or "torque_limit" in changes:
+            self.sim.reconfigure(physics_rate=merged["physics_rate"], torque_limit=merged["torque_limit"])
+        if "initial_leg_angles" in changes:
+            legs = merged["initial_leg_angles"] or [0.0, 0.0]
+            self.sim.initial_legs = (legs[0], legs[1])
+        if {"lockstep", "publish_rate"} & changes.keys():
+            self.params.values.update(changes)  # the new timer period depends on them
+            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(self._timer_period(), self._on_timer)
+
+    # -- state out ------------------------------------------------------------------------------
+
+    @property
+    def step_ns(self) -> int:
+        return round(NANOSECONDS / float(self.params.values["publish_rate"]))
+
+    def _publish_state(self) -> None:
+        s = self.sim.state
+        t = s.time_ns
+        if self.params.values["publish_clock"]:
+            self._clock_pub.publish(ClockMsg(t).encode())
+        self._state_pub.publish(conversions.joint_state(
+            t, self.sim.model.name, s.legs, s.leg_rates, s.effort, s.roll, s.yaw, s.roll_rate,
+            s.yaw_rate).encode())
+        self._imu_pub.publish(conversions.imu(t, s.roll, s.yaw, s.angular_velocity).encode())
+        self._last_publish_wall = time.monotonic()
+
+    def _step(self, torques: tuple[float, float]) -> None:
+        try:
+            self.sim.advance(torques, self.step_ns)
+        except DivergenceError as exc:
+            self.diagnostics.report(DiagnosticStatusMsg.ERROR, "divergence",
+                                    f"{exc}; reset to the initial pose", self.sim.state.time_ns)
+            self.sim.reset(keep_time=True)
+        self.steps += 1
+        self._publish_state()
+
+    # -- commands in ----------------------------------------------------------------------------
+
+    def _on_command(self, data: bytes) -> None:
+        stamp = self.sim.state.time_ns
+        try:
+            msg = JointStateMsg.decode(data)
+            torques = self._torques(msg)
+        except (CdrError, CommandError) as exc:
+            self.diagnostics.report(DiagnosticStatusMsg.WARN, "rejected command", str(exc), stamp)
+            return
+        if self.params.values["lockstep"]:
+            if self.paused or msg.stamp_ns != stamp:
+                return  # an answer to an older state, or time is stopped
+            self._step(torques)
+        else:
+            self._command = torques
+            self._command_wall = time.monotonic()
+
+    def _torques(self, msg: JointStateMsg) -> tuple[float, float]:
+        if len(msg.effort) != len(msg.name):
+            raise CommandError(f"{len(msg.name)} joint names but {len(msg.effort)} efforts")
+        unknown = set(msg.name) - set(names.LEG_JOINTS)
+        if unknown:
+            raise CommandError(f"unknown joints {sorted(unknown)}; expected {list(names.LEG_JOINTS)}")
+        by_name = msg.by_name("effort")
+        if set(by_name) != set(names.LEG_JOINTS):
+            raise CommandError(f"command must set both {list(names.LEG_JOINTS)}, got {list(msg.name)}")
+        torques = (by_name[names.LEG_JOINTS[0]], by_name[names.LEG_JOINTS[1]])
+        return self.sim.limit(torques)
+
+    # -- timer: realtime stepping, lockstep resend ---------------------------------------------
+
+    def _on_timer(self) -> None:
+        if self.paused:
+            return
+        if self.params.values["lockstep"]:
+            resend = LOCKSTEP_RESEND if self.steps else LOCKSTEP_FIRST_RESEND
+            if time.monotonic() - self._last_publish_wall >= resend:
+                self._publish_state()
+            return
+        torques = self._command
+        age = time.monotonic() - self._command_wall
+        if age > self.params.values["command_timeout"]:
+            if not self._watchdog_tripped and math.isfinite(age):
+                self.watchdog_trips += 1
+                self.diagnostics.report(
+                    DiagnosticStatusMsg.WARN, "command watchdog",
+                    f"no command for {age:.3f} s (> command_timeout): zero torque",
+                    self.sim.state.time_ns, {"age_s": f"{age:.3f}"})
+            self._watchdog_tripped = True
+            torques = (0.0, 0.0)
+        else:
+            self._watchdog_tripped = False
+        self._step(torques)
+
+    # -- services -------------------------------------------------------------------------------
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.sim.reset(keep_time=True)
+        self._command = (0.0, 0.0)
+        self._publish_state()
+        response.success = True
+        response.message = f"reset to rest at legs {self.sim.initial_legs}; time continues at " \
+                           f"{self.sim.state.time:.3f} s"
+        return response
+
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        self.paused = bool(request.data)
+        if not self.paused:
+            self._command_wall = time.monotonic()  # do not trip the watchdog for the pause itself
+            if self.params.values["lockstep"]:
+                self._publish_state()
+        response.success = True
+        response.message = "paused" if self.paused else "running"
+        return response
+
+
+def main(args: list[str] | None = None) -> int:
+    return spin_node(SimulatorNode, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
