@@ -15,7 +15,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -78,7 +78,7 @@ class Collected:
         if not stamps:
             return None
 
-        def column(source: dict[int, tuple[float, ...]], width: int) -> np.ndarray:
+        def column(source: Mapping[int, tuple[float, ...]], width: int) -> np.ndarray:
             return np.array([source.get(t, (np.nan,) * width) for t in stamps], dtype=float)
 
         state = column(self.states, 6)
@@ -161,8 +161,9 @@ def launch(
 ) -> LaunchOutcome:
     """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
+
+    from rrrobot_msgs_py.ros import StopRequest, make_executor
 
     values = node_parameters(config, realtime)
     with tempfile.TemporaryDirectory(prefix="rrrobot-launch-") as tmp:
@@ -171,11 +172,12 @@ def launch(
         logs.mkdir(parents=True, exist_ok=True)
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         monitor = Monitor(namespace)
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(monitor.node)
         processes: dict[str, subprocess.Popen[bytes]] = {}
         reason = "finished"
-        previous_term = signal.signal(signal.SIGTERM, _interrupt)
+        stop = StopRequest()
+        previous = (signal.signal(signal.SIGINT, stop), signal.signal(signal.SIGTERM, stop))
         try:
             for node in ("odometry", "gait_controller", "simulator"):
                 log = (logs / f"{node}.log").open("wb")
@@ -183,7 +185,7 @@ def launch(
                     node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
                     env=dict(os.environ), start_new_session=True)
             end_ns = None if duration is None else round(duration * NANOSECONDS)
-            while True:
+            while not stop.requested:
                 executor.spin_once(timeout_sec=0.05)
                 if progress is not None and duration:
                     progress(monitor.data.latest_ns / NANOSECONDS, duration)
@@ -193,19 +195,16 @@ def launch(
                 if dead:
                     reason = f"{', '.join(dead)} exited early (see {logs}/{dead[0]}.log)"
                     break
-        except KeyboardInterrupt:
-            reason = "interrupted"
+            if stop.requested:
+                reason = "interrupted"
         finally:
-            signal.signal(signal.SIGTERM, previous_term)
+            signal.signal(signal.SIGINT, previous[0])
+            signal.signal(signal.SIGTERM, previous[1])
             exit_codes = _stop(processes)
             executor.shutdown()
             monitor.node.destroy_node()
             rclpy.try_shutdown()
     return LaunchOutcome(monitor.data.result(config), reason, exit_codes)
-
-
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
 
 
 def _stop(processes: dict[str, subprocess.Popen[bytes]]) -> dict[str, int | None]:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 import signal
 import sys
 import time
@@ -23,11 +24,11 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.messages import DiagnosticArrayMsg, DiagnosticStatusMsg
@@ -161,29 +162,54 @@ class Diagnostics:
         (log.error if level >= DiagnosticStatusMsg.ERROR else log.warning)(f"{key}: {message}")
 
 
-def _raise_interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+def make_executor() -> Executor:
+    """rclpy's C++ EventsExecutor where it exists (several times less overhead per callback
+    than the Python SingleThreadedExecutor, which dominates a lockstep step otherwise);
+    ``RRROBOT_EXECUTOR=single`` selects the classic one."""
+    if os.environ.get("RRROBOT_EXECUTOR", "events") == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            pass
+        else:
+            return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
+class StopRequest:
+    """Set by SIGINT/SIGTERM; checked between callbacks, so no callback is cut in half."""
+
+    def __init__(self) -> None:
+        self.requested = False
+
+    def __call__(self, signum: int, frame: object) -> None:
+        self.requested = True
+
+    def install(self) -> None:
+        signal.signal(signal.SIGINT, self)  # also when started in the background
+        signal.signal(signal.SIGTERM, self)
 
 
 def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """The body of every node's ``main()``: init, spin, clean shutdown on Ctrl-C or SIGTERM.
 
     rclpy's own signal handler would shut the context down before the node can say goodbye;
-    with it off, SIGINT and SIGTERM raise KeyboardInterrupt here, the node's ``on_shutdown``
-    (a zero torque command, for instance) still reaches the wire, then everything is torn down.
+    instead a signal only sets a flag, the spin loop (which wakes every 0.1 s) ends, the
+    node's ``on_shutdown`` (a zero torque command, for instance) still reaches the wire, and
+    then everything is torn down.
     """
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
-    signal.signal(signal.SIGINT, _raise_interrupt)  # also when started in the background
+    stop = StopRequest()
+    stop.install()
     node: Node | None = None
     status = 0
     try:
         node = node_factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)  # returns often enough to see signals
-    except (KeyboardInterrupt, ExternalShutdownException):
+        while rclpy.ok() and not stop.requested:
+            executor.spin_once(timeout_sec=0.1)
+    except ExternalShutdownException:
         pass
     except SystemExit as exc:
         if exc.code not in (None, 0):
