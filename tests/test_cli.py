@@ -31,13 +31,15 @@ def test_simulate_writes_a_bag_and_prints_a_summary(tmp_path: Path) -> None:
     reader = BagReader(tmp_path / "run.mcap")
     info = reader.info
     assert not info.truncated
-    assert set(info.topics) == {names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
-                                names.GAIT_REFERENCE, names.ODOM}
+    topics = [names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS, names.GAIT_REFERENCE,
+              names.ODOM]
+    assert set(info.topics) == {names.resolve(t) for t in topics}
     assert info.run_parameters["gait_controller.kp"] == "2.5"
     assert info.run_parameters["gait_controller.gait"] == "gait1"
     # 4 s cycle + 1 s settle at 200 Hz, plus the initial state
-    assert info.topics[names.JOINT_STATES].count == 1001
-    first = JointStateMsg.decode(next(reader.messages([names.JOINT_STATES])).data)
+    states = names.resolve(names.JOINT_STATES)
+    assert info.topics[states].count == 1001
+    first = JointStateMsg.decode(next(reader.messages([states])).data)
     assert first.name == ("leg1_joint", "leg2_joint", "body_roll_joint", "body_yaw_joint")
     assert (tmp_path / "run.png").stat().st_size > 10_000
 

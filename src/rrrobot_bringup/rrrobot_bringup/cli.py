@@ -103,14 +103,33 @@ def cmd_launch(args: argparse.Namespace) -> int:
     mode = "realtime" if args.realtime else "lockstep"
     print(f"rrrobot launch: {config.gait['gait']} on {config.simulator['model']}, {mode}"
           + (f", {args.duration:g} s of sim time" if args.duration else ", Ctrl-C to stop"), flush=True)
-    outcome = launch(config, duration=args.duration, realtime=args.realtime, namespace=namespace,
-                     progress=bar.update, log_dir=Path(args.log_dir) if args.log_dir else None)
+    log_dir = Path(args.log_dir) if args.log_dir else None
+    if args.record:
+        from rrrobot_msgs_py.bag import BagWriter
+
+        Path(args.record).parent.mkdir(parents=True, exist_ok=True)
+        with BagWriter(args.record, compression=args.compression,
+                       run_metadata=_run_metadata(config, "launch")) as bag:
+            outcome = launch(config, duration=args.duration, realtime=args.realtime,
+                             namespace=namespace, progress=bar.update, log_dir=log_dir, bag=bag)
+    else:
+        outcome = launch(config, duration=args.duration, realtime=args.realtime, namespace=namespace,
+                         progress=bar.update, log_dir=log_dir)
     bar.close()
     print(f"stopped: {outcome.reason}")
     if outcome.result is None:
         print("no state received from the simulator", file=sys.stderr)
         return 1
-    print(format_summary(summary(outcome.result)))
+    values: dict[str, float | str] = dict(summary(outcome.result))
+    for key in ("period_jitter_p99_ms", "period_jitter_max_ms", "watchdog_trips", "dropped_commands",
+                "late_steps"):
+        if key in outcome.loop:
+            values[key] = float(outcome.loop[key])
+    print(format_summary(values))
+    for name, message in outcome.warnings.items():
+        print(f"  warning                  {name}: {message}")
+    if args.record:
+        print(f"  bag                      {args.record}")
     if args.plot:
         from rrrobot_bringup.plots import plot_run
 
@@ -172,6 +191,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="pace by the wall clock with the command watchdog (default: lockstep)")
     lau.add_argument("--namespace", default="", help="namespace of every node and topic")
     lau.add_argument("--log-dir", help="keep each node's output in DIR/NODE.log")
+    lau.add_argument("--record", metavar="MCAP", help="record every topic of the stack to this bag")
+    lau.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
     lau.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     lau.set_defaults(func=cmd_launch)

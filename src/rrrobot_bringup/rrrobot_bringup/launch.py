@@ -9,6 +9,7 @@ same summary as ``rrrobot simulate``.
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import subprocess
@@ -26,6 +27,13 @@ import yaml
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult
 from rrrobot_msgs_py import names
+from rrrobot_msgs_py.bag import BagWriter
+from rrrobot_msgs_py.messages import (
+    DiagnosticArrayMsg,
+    DiagnosticStatusMsg,
+    JointStateMsg,
+    OdometryMsg,
+)
 
 NODES = {
     "simulator": "rrrobot_sim.simulator_node",
@@ -41,6 +49,7 @@ def node_parameters(config: RunConfig, realtime: bool) -> dict[str, dict[str, An
     values = {node: dict(table) for node, table in config.values.items()}
     sim = values["simulator"]
     sim["lockstep"] = not realtime
+    sim["start_paused"] = True  # the launcher starts time once every subscriber is connected
     sim["initial_leg_angles"] = list(config.initial_legs())
     return values
 
@@ -72,6 +81,8 @@ class Collected:
     first_wall: float | None = None
     last_wall: float = 0.0
     latest_ns: int = 0
+    loop: dict[str, str] = field(default_factory=dict)
+    warnings: dict[str, str] = field(default_factory=dict)
 
     def result(self, config: RunConfig) -> RunResult | None:
         stamps = sorted(self.states)
@@ -100,47 +111,72 @@ def _forward_fill(values: np.ndarray) -> np.ndarray:
 
 
 class Monitor:
-    """A node in the launcher process that watches the stack on sim time."""
+    """A node in the launcher process that watches the stack on sim time and may record it."""
 
-    def __init__(self, namespace: str) -> None:
+    def __init__(self, namespace: str, bag: BagWriter | None = None) -> None:
         from rclpy.node import Node
 
-        from rrrobot_msgs_py.messages import JointStateMsg, OdometryMsg
+        from rrrobot_bringup.recorder import STACK_TOPICS, Recorder
         from rrrobot_msgs_py.ros import msg_type, sim_time_override, topic_qos
 
         self.data = Collected()
         self.node = Node("rrrobot_launch_monitor", namespace=namespace or None,
                          parameter_overrides=sim_time_override())
+        self._handlers = {
+            names.resolve(names.JOINT_STATES, namespace): self._on_state,
+            names.resolve(names.GAIT_REFERENCE, namespace): self._on_reference,
+            names.resolve(names.JOINT_COMMANDS, namespace): self._on_command,
+            names.resolve(names.ODOM, namespace): self._on_odom,
+            names.DIAGNOSTICS: self._on_diagnostics,
+        }
+        self.recorder = None
+        if bag is not None:
+            self.recorder = Recorder(self.node, bag, STACK_TOPICS, namespace, on_message=self.handle)
+        else:
+            for topic in (names.JOINT_STATES, names.GAIT_REFERENCE, names.JOINT_COMMANDS, names.ODOM,
+                          names.DIAGNOSTICS):
+                resolved = names.resolve(topic, namespace)
+                self.node.create_subscription(msg_type(topic), resolved,
+                                              functools.partial(self.handle, resolved),
+                                              topic_qos(topic), raw=True)
+
+    def handle(self, topic: str, raw: bytes) -> None:
+        handler = self._handlers.get(topic)
+        if handler is not None:
+            handler(raw)
+
+    def _on_state(self, raw: bytes) -> None:
         data = self.data
+        msg = JointStateMsg.decode(raw)
+        pos, vel = msg.by_name("position"), msg.by_name("velocity")
+        leg1, leg2 = names.LEG_JOINTS
+        data.states[msg.stamp_ns] = (pos[leg1], pos[leg2], vel[leg1], vel[leg2],
+                                     pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0))
+        now = time.perf_counter()
+        data.first_wall = data.first_wall if data.first_wall is not None else now
+        data.last_wall = now
+        data.latest_ns = max(data.latest_ns, msg.stamp_ns)
 
-        def on_state(raw: bytes) -> None:
-            msg = JointStateMsg.decode(raw)
-            pos, vel = msg.by_name("position"), msg.by_name("velocity")
-            leg1, leg2 = names.LEG_JOINTS
-            data.states[msg.stamp_ns] = (pos[leg1], pos[leg2], vel[leg1], vel[leg2],
-                                         pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0))
-            now = time.perf_counter()
-            data.first_wall = data.first_wall if data.first_wall is not None else now
-            data.last_wall = now
-            data.latest_ns = max(data.latest_ns, msg.stamp_ns)
+    def _on_reference(self, raw: bytes) -> None:
+        msg = JointStateMsg.decode(raw)
+        self.data.references[msg.stamp_ns] = (msg.position[0], msg.position[1])
 
-        def on_reference(raw: bytes) -> None:
-            msg = JointStateMsg.decode(raw)
-            data.references[msg.stamp_ns] = (msg.position[0], msg.position[1])
+    def _on_command(self, raw: bytes) -> None:
+        msg = JointStateMsg.decode(raw)
+        effort = msg.by_name("effort")
+        self.data.torques[msg.stamp_ns] = (effort.get(names.LEG_JOINTS[0], 0.0),
+                                           effort.get(names.LEG_JOINTS[1], 0.0))
 
-        def on_command(raw: bytes) -> None:
-            msg = JointStateMsg.decode(raw)
-            effort = msg.by_name("effort")
-            data.torques[msg.stamp_ns] = (effort.get(names.LEG_JOINTS[0], 0.0),
-                                          effort.get(names.LEG_JOINTS[1], 0.0))
+    def _on_diagnostics(self, raw: bytes) -> None:
+        for status in DiagnosticArrayMsg.decode(raw).status:
+            if status.name.endswith("simulator: realtime loop"):
+                self.data.loop = dict(status.values)
+            elif status.level >= DiagnosticStatusMsg.WARN:
+                self.data.warnings[status.name] = status.message
 
-        def on_odom(raw: bytes) -> None:
-            msg = OdometryMsg.decode(raw)
-            data.odom[msg.stamp_ns] = (msg.position[0], msg.position[1])
-
-        for topic, callback in ((names.JOINT_STATES, on_state), (names.GAIT_REFERENCE, on_reference),
-                                (names.JOINT_COMMANDS, on_command), (names.ODOM, on_odom)):
-            self.node.create_subscription(msg_type(topic), topic, callback, topic_qos(topic), raw=True)
+    def _on_odom(self, raw: bytes) -> None:
+        msg = OdometryMsg.decode(raw)
+        self.data.odom[msg.stamp_ns] = (msg.position[0], msg.position[1])
 
 
 @dataclass
@@ -148,6 +184,8 @@ class LaunchOutcome:
     result: RunResult | None
     reason: str
     exit_codes: dict[str, int | None]
+    loop: dict[str, str]
+    warnings: dict[str, str]
 
 
 def launch(
@@ -158,6 +196,7 @@ def launch(
     namespace: str = "",
     progress: Callable[[float, float], None] | None = None,
     log_dir: Path | None = None,
+    bag: BagWriter | None = None,
 ) -> LaunchOutcome:
     """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary."""
     import rclpy
@@ -171,7 +210,7 @@ def launch(
         logs = log_dir or Path(tmp)
         logs.mkdir(parents=True, exist_ok=True)
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-        monitor = Monitor(namespace)
+        monitor = Monitor(namespace, bag)
         executor = make_executor()
         executor.add_node(monitor.node)
         processes: dict[str, subprocess.Popen[bytes]] = {}
@@ -184,12 +223,16 @@ def launch(
                 processes[node] = subprocess.Popen(
                     node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
                     env=dict(os.environ), start_new_session=True)
+            _start_when_connected(monitor.node, executor, namespace, bag is not None, processes, stop)
             end_ns = None if duration is None else round(duration * NANOSECONDS)
             while not stop.requested:
                 executor.spin_once(timeout_sec=0.05)
                 if progress is not None and duration:
                     progress(monitor.data.latest_ns / NANOSECONDS, duration)
                 if end_ns is not None and monitor.data.latest_ns >= end_ns:
+                    # Stop time, then let the last answers and statistics arrive.
+                    set_paused(monitor.node, executor, namespace, True, stop)
+                    _spin_for(executor, DRAIN)
                     break
                 dead = [n for n, p in processes.items() if p.poll() is not None]
                 if dead:
@@ -204,7 +247,66 @@ def launch(
             executor.shutdown()
             monitor.node.destroy_node()
             rclpy.try_shutdown()
-    return LaunchOutcome(monitor.data.result(config), reason, exit_codes)
+    return LaunchOutcome(monitor.data.result(config), reason, exit_codes, monitor.data.loop,
+                         monitor.data.warnings)
+
+
+CONNECT_TIMEOUT = 30.0
+DRAIN = 0.5
+"""Seconds of listening after time stopped, for messages still on their way."""
+MATCH_SETTLE = 0.3
+"""Seconds between seeing every endpoint in the graph and starting time: matching the
+endpoints of a discovered pair takes a little longer than discovering them."""
+
+
+def _start_when_connected(node: Any, executor: Any, namespace: str, recording: bool,
+                          processes: dict[str, subprocess.Popen[bytes]], stop: Any) -> None:
+    """Wait until every node's publishers and subscriptions are in the graph, then unpause."""
+    r = functools.partial(names.resolve, namespace=namespace)
+    # The nodes' own subscriptions, plus the monitor's (it hears /imu only when recording).
+    needed_subscribers = {r(names.JOINT_STATES): 2, r(names.IMU): 1 + int(recording),
+                          r(names.JOINT_COMMANDS): 2, names.CLOCK: 3, r(names.GAIT_REFERENCE): 1,
+                          r(names.ODOM): 1}
+    needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
+                         r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1}
+    deadline = time.monotonic() + CONNECT_TIMEOUT
+    while not stop.requested:
+        executor.spin_once(timeout_sec=0.05)
+        missing = [f"{n} subscriber(s) of {t}" for t, n in needed_subscribers.items()
+                   if node.count_subscribers(t) < n]
+        missing += [f"{n} publisher(s) of {t}" for t, n in needed_publishers.items()
+                    if node.count_publishers(t) < n]
+        if not missing:
+            break
+        if any(p.poll() is not None for p in processes.values()):
+            return  # the caller reports the dead node
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"the stack did not connect within {CONNECT_TIMEOUT:.0f} s: "
+                               f"missing {', '.join(missing)}")
+    _spin_for(executor, MATCH_SETTLE)
+    set_paused(node, executor, namespace, False, stop)
+
+
+def _spin_for(executor: Any, seconds: float) -> None:
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.05)
+
+
+def set_paused(node: Any, executor: Any, namespace: str, paused: bool, stop: Any) -> None:
+    """Call the simulator's ~/pause service and wait for the answer."""
+    from std_srvs.srv import SetBool
+
+    client = node.create_client(SetBool, f"{namespace}/simulator/pause")
+    deadline = time.monotonic() + CONNECT_TIMEOUT
+    while not client.service_is_ready() and not stop.requested:
+        if time.monotonic() > deadline:
+            raise RuntimeError("the simulator's pause service did not appear")
+        executor.spin_once(timeout_sec=0.05)
+    future = client.call_async(SetBool.Request(data=paused))
+    while not future.done() and not stop.requested and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    node.destroy_client(client)
 
 
 def _stop(processes: dict[str, subprocess.Popen[bytes]]) -> dict[str, int | None]:

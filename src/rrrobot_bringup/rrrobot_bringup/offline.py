@@ -87,9 +87,11 @@ def run_offline(
     odometry = config.make_odometry()
     step_ns = config.step_ns
     steps = round(duration * NANOSECONDS / step_ns)
+    clock_topic, state_topic, imu_topic, command_topic, reference_topic, odom_topic = (
+        names.resolve(t) for t in RECORDED_TOPICS)
     if bag is not None:
         for topic in RECORDED_TOPICS:
-            bag.add_topic(topic, names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+            bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
     columns = np.empty((steps + 1, 14))
     state: SimulationState = simulation.state
     wall_start = time.perf_counter()
@@ -103,16 +105,16 @@ def run_offline(
         columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw,
                       *reference.position, *torques, est.x, est.y, 0.0)
         if bag is not None:
-            bag.write(names.CLOCK, t_ns, ClockMsg(t_ns).encode())
-            bag.write(names.JOINT_STATES, t_ns, conversions.joint_state(
+            bag.write(clock_topic, t_ns, ClockMsg(t_ns).encode())
+            bag.write(state_topic, t_ns, conversions.joint_state(
                 t_ns, model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
                 state.roll_rate, state.yaw_rate).encode())
-            bag.write(names.IMU, t_ns, conversions.imu(t_ns, state.roll, state.yaw, omega).encode())
-            bag.write(names.ODOM, t_ns, conversions.odometry(
+            bag.write(imu_topic, t_ns, conversions.imu(t_ns, state.roll, state.yaw, omega).encode())
+            bag.write(odom_topic, t_ns, conversions.odometry(
                 t_ns, est.x, est.y, est.roll, est.yaw, est.velocity, omega, est.position_variance,
                 est.yaw_variance, odom_params["odom_frame"], odom_params["base_frame"]).encode())
-            bag.write(names.JOINT_COMMANDS, t_ns, conversions.leg_command(t_ns, torques).encode())
-            bag.write(names.GAIT_REFERENCE, t_ns, conversions.leg_reference(
+            bag.write(command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
+            bag.write(reference_topic, t_ns, conversions.leg_reference(
                 t_ns, reference.position, reference.velocity).encode())
         if k == steps:
             break

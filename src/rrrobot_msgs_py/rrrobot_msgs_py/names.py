@@ -41,3 +41,18 @@ TOPIC_TYPES = {
     GROUND_TRUTH: "nav_msgs/msg/Odometry",
 }
 """Every topic of the stack and its message type."""
+
+
+def resolve(topic: str, namespace: str = "") -> str:
+    """The absolute name of ``topic`` in ``namespace`` (rosbag2 stores absolute names)."""
+    if topic.startswith("/"):
+        return topic
+    namespace = namespace.strip("/")
+    return f"/{namespace}/{topic}" if namespace else f"/{topic}"
+
+
+STAMPED_TYPES = frozenset({
+    "sensor_msgs/msg/JointState", "sensor_msgs/msg/Imu", "nav_msgs/msg/Odometry",
+    "diagnostic_msgs/msg/DiagnosticArray",
+})
+"""Types whose header stamp is the message's sim time (used as the bag log time)."""

@@ -127,6 +127,8 @@ SIMULATOR = _table(
                   "s", 1e-3, 10.0),
     ParameterSpec("lockstep", True, "Advance only when the command answering the state arrived"),
     ParameterSpec("publish_clock", True, "Publish /clock from the simulation time"),
+    ParameterSpec("start_paused", False, "Start with time stopped until ~/pause is called with "
+                  "false (lets a launcher connect every subscriber before t = 0)"),
     ParameterSpec("initial_leg_angles", [], "Leg angles (phi1, phi2) at rest at t = 0; empty: "
                   "the gait's start pose ((0, 0) for the simulator alone)", "rad", -100.0, 100.0,
                   length=2),

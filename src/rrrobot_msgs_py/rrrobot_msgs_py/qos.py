@@ -15,17 +15,18 @@ from rrrobot_msgs_py import names
 @dataclass(frozen=True)
 class QosSpec:
     """A QoS profile: ``reliability`` is reliable|best_effort, ``durability`` is
-    volatile|transient_local; history is keep_last with ``depth``."""
+    volatile|transient_local, ``history`` is keep_last (with ``depth``) or keep_all."""
 
     reliability: str = "reliable"
     durability: str = "volatile"
     depth: int = 10
+    history: str = "keep_last"
 
     def as_rosbag2(self) -> dict[str, object]:
         """The profile as rosbag2 (metadata version 9, Jazzy) writes it in offered_qos_profiles."""
         zero = {"sec": 0, "nsec": 0}
         return {
-            "history": "keep_last",
+            "history": self.history,
             "depth": self.depth,
             "reliability": self.reliability,
             "durability": self.durability,
@@ -37,10 +38,12 @@ class QosSpec:
         }
 
 
-STATE = QosSpec(depth=50)
-COMMAND = QosSpec(depth=50)
+# Keep all: a reliable writer then holds every sample until each reader has it, so a recorder
+# that falls behind slows the lockstep loop down instead of losing messages.
+STATE = QosSpec(history="keep_all", depth=1000)
+COMMAND = QosSpec(history="keep_all", depth=1000)
 LATCHED = QosSpec(durability="transient_local", depth=1)
-CLOCK = QosSpec(depth=10)
+CLOCK = QosSpec(history="keep_all", depth=1000)
 
 TOPIC_QOS = {
     names.CLOCK: CLOCK,

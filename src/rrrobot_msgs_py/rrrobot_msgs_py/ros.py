@@ -38,7 +38,7 @@ from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST,
+        history=HistoryPolicy.KEEP_ALL if spec.history == "keep_all" else HistoryPolicy.KEEP_LAST,
         depth=spec.depth,
         reliability=(ReliabilityPolicy.RELIABLE if spec.reliability == "reliable"
                      else ReliabilityPolicy.BEST_EFFORT),
@@ -147,10 +147,10 @@ class Diagnostics:
         self.counts: dict[str, int] = {}
 
     def report(self, level: int, key: str, message: str, stamp_ns: int,
-               values: Mapping[str, object] | None = None) -> None:
+               values: Mapping[str, object] | None = None, *, log: bool = True) -> None:
         self.counts[key] = self.counts.get(key, 0) + 1
         now = time.monotonic()
-        if now - self._last.get(key, -math.inf) < self._min_interval:
+        if log and now - self._last.get(key, -math.inf) < self._min_interval:
             return
         self._last[key] = now
         status = DiagnosticStatusMsg(
@@ -158,8 +158,9 @@ class Diagnostics:
             hardware_id=self._component,
             values=tuple((k, str(v)) for k, v in {**(values or {}), "count": self.counts[key]}.items()))
         self._publisher.publish(DiagnosticArrayMsg(stamp_ns, (status,)).encode())
-        log = self._node.get_logger()
-        (log.error if level >= DiagnosticStatusMsg.ERROR else log.warning)(f"{key}: {message}")
+        if log:
+            logger = self._node.get_logger()
+            (logger.error if level >= DiagnosticStatusMsg.ERROR else logger.warning)(f"{key}: {message}")
 
 
 def make_executor() -> Executor:

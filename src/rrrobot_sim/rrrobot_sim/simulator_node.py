@@ -38,10 +38,55 @@ from rrrobot_sim.models import Model
 from rrrobot_sim.parameters import RobotParameters
 from rrrobot_sim.simulation import NANOSECONDS, CommandError, DivergenceError, Simulation
 
+REPORT_PERIOD = 5.0
+"""Wall seconds between realtime loop statistics on /diagnostics."""
 LOCKSTEP_RESEND = 0.5
 """Wall seconds without an answer before lockstep publishes the same state again."""
 LOCKSTEP_FIRST_RESEND = 0.05
 """The same before the first answer: discovery takes tens of milliseconds."""
+
+
+class RealtimeLoopStats:
+    """Wall-clock period jitter of the realtime loop and the fate of each command.
+
+    A command is *dropped* when a newer one replaces it before any step used it, and a step
+    is *late* when the newest command it has answers a state older than the previous one.
+    """
+
+    def __init__(self) -> None:
+        self._last_tick: float | None = None
+        self.jitter: list[float] = []
+        self.dropped = 0
+        self.late = 0
+        self.commands = 0
+        self._pending = False
+        self._latest_stamp = -1
+        self._previous_state_ns = -1
+
+    def command_received(self, stamp_ns: int) -> None:
+        self.commands += 1
+        if self._pending:
+            self.dropped += 1
+        self._pending = True
+        self._latest_stamp = stamp_ns
+
+    def tick(self, now: float, period: float, state_ns: int) -> None:
+        if self._last_tick is not None:
+            self.jitter.append(abs(now - self._last_tick - period))
+        if self._previous_state_ns >= 0 and self._latest_stamp < self._previous_state_ns:
+            self.late += 1
+        self._last_tick = now
+        self._pending = False
+        self._previous_state_ns = state_ns
+
+    def values(self) -> dict[str, str]:
+        ordered = sorted(self.jitter)
+        p99 = ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))] if ordered else 0.0
+        return {"period_jitter_p99_ms": f"{p99 * 1e3:.4f}",
+                "period_jitter_max_ms": f"{(ordered[-1] if ordered else 0.0) * 1e3:.4f}",
+                "ticks": str(len(ordered) + (1 if self._last_tick is not None else 0)),
+                "commands": str(self.commands), "dropped_commands": str(self.dropped),
+                "late_steps": str(self.late)}
 
 
 def robot_parameters(values: dict[str, Any]) -> RobotParameters:
@@ -68,15 +113,18 @@ class SimulatorNode(Node):
                                  topic_qos(names.JOINT_COMMANDS), raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.create_service(SetBool, "~/pause", self._on_pause)
-        self.paused = False
+        self.paused = bool(v["start_paused"])
         self._command = (0.0, 0.0)
         self._command_wall = -math.inf
         self._watchdog_tripped = False
         self._last_publish_wall = time.monotonic()
         self.steps = 0
         self.watchdog_trips = 0
+        self.loop = RealtimeLoopStats()
+        self._last_report = time.monotonic()
         self._timer = self.create_timer(self._timer_period(), self._on_timer)
-        self._publish_state()
+        if not self.paused:
+            self._publish_state()
         mode = "lockstep" if v["lockstep"] else "realtime"
         self.get_logger().info(f"{v['model']} model, {mode}, {v['publish_rate']:g} Hz steps, "
                                f"RK4 at {v['physics_rate']:g} Hz")
@@ -144,6 +192,7 @@ class SimulatorNode(Node):
                 return  # an answer to an older state, or time is stopped
             self._step(torques)
         else:
+            self.loop.command_received(msg.stamp_ns)
             self._command = torques
             self._command_wall = time.monotonic()
 
@@ -169,8 +218,12 @@ class SimulatorNode(Node):
             if time.monotonic() - self._last_publish_wall >= resend:
                 self._publish_state()
             return
+        now = time.monotonic()
+        self.loop.tick(now, 1.0 / float(self.params.values["publish_rate"]), self.sim.state.time_ns)
+        if now - self._last_report >= REPORT_PERIOD:
+            self._report_loop()
         torques = self._command
-        age = time.monotonic() - self._command_wall
+        age = now - self._command_wall
         if age > self.params.values["command_timeout"]:
             if not self._watchdog_tripped and math.isfinite(age):
                 self.watchdog_trips += 1
@@ -183,6 +236,16 @@ class SimulatorNode(Node):
         else:
             self._watchdog_tripped = False
         self._step(torques)
+
+    def _report_loop(self) -> None:
+        self._last_report = time.monotonic()
+        values = {**self.loop.values(), "watchdog_trips": self.watchdog_trips}
+        self.diagnostics.report(DiagnosticStatusMsg.OK, "realtime loop", "command loop statistics",
+                                self.sim.state.time_ns, values, log=False)
+
+    def on_shutdown(self) -> None:
+        if not self.params.values["lockstep"]:
+            self._report_loop()
 
     # -- services -------------------------------------------------------------------------------
 
@@ -197,6 +260,8 @@ class SimulatorNode(Node):
 
     def _on_pause(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         self.paused = bool(request.data)
+        if self.paused and not self.params.values["lockstep"]:
+            self._report_loop()
         if not self.paused:
             self._command_wall = time.monotonic()  # do not trip the watchdog for the pause itself
             if self.params.values["lockstep"]:
