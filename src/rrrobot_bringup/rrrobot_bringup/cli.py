@@ -1,4 +1,4 @@
-"""``rrrobot``: the project's command line (ros2cli, launch and rosbag2 have no PyPI wheels).
+"""rrrobot: the project command line for bring-up, offline runs, bags, teleop and figures.
 
 Every command has ``--help``, exits with status 2 and a one-line reason on bad input, and
 shows progress on long work.
@@ -91,12 +91,14 @@ def _run_metadata(config, command: str) -> dict[str, str]:  # type: ignore[no-un
 
 def cmd_launch(args: argparse.Namespace) -> int:
     from rrrobot_bringup.launch import launch
-    from rrrobot_bringup.offline import format_summary, summary
+    from rrrobot_bringup.offline import default_duration, format_summary, summary
     from rrrobot_bringup.progress import ProgressBar
 
     config = _config(args, args.cycles)
     if args.duration is not None and args.duration <= 0:
         raise UsageError(f"--duration must be > 0 s, got {args.duration}")
+    if args.duration is None and config.gait["cycles"] > 0:
+        args.duration = default_duration(config, args.settle)
     namespace = args.namespace.strip("/")
     namespace = f"/{namespace}" if namespace else ""
     bar = ProgressBar("launch", enabled=not args.quiet and args.duration is not None)
@@ -139,6 +141,13 @@ def cmd_launch(args: argparse.Namespace) -> int:
         print(f"nodes that failed: {failed or outcome.reason}", file=sys.stderr)
         return 1
     return 0
+
+
+def cmd_teleop(args: argparse.Namespace) -> int:
+    from rrrobot_gaits.teleop import main as teleop_main
+
+    ros_args = ["--ros-args", "-r", f"__ns:=/{args.namespace.strip('/')}"] if args.namespace else None
+    return teleop_main(ros_args)
 
 
 def cmd_figures(args: argparse.Namespace) -> int:
@@ -186,7 +195,9 @@ def build_parser() -> argparse.ArgumentParser:
                                      "after --duration sim seconds or on Ctrl-C, then a summary.")
     _add_run_options(lau)
     lau.add_argument("--cycles", type=int, help="gait cycles, then hold the start pose (0 = forever)")
-    lau.add_argument("--duration", type=float, help="sim seconds to run (default: until Ctrl-C)")
+    lau.add_argument("--duration", type=float,
+                     help="sim seconds to run (default: the cycles plus --settle, else until Ctrl-C)")
+    lau.add_argument("--settle", type=float, default=1.0, help="seconds held after the cycles (1)")
     lau.add_argument("--realtime", action="store_true",
                      help="pace by the wall clock with the command watchdog (default: lockstep)")
     lau.add_argument("--namespace", default="", help="namespace of every node and topic")
@@ -196,6 +207,12 @@ def build_parser() -> argparse.ArgumentParser:
     lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
     lau.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     lau.set_defaults(func=cmd_launch)
+
+    tel = sub.add_parser("teleop", help="drive the robot from the keyboard (needs a terminal)",
+                         description="Keys select gaits, nudge legs in manual mode, scale Gait 3; "
+                                     "? lists them. Start it beside a running rrrobot launch.")
+    tel.add_argument("--namespace", default="", help="namespace of the stack to drive")
+    tel.set_defaults(func=cmd_teleop)
 
     fig = sub.add_parser("figures", help="regenerate the paper's figures and result table",
                          description="Figs. 10, 12, 13-17 of the paper and a table of net roll, "

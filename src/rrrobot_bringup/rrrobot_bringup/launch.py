@@ -78,14 +78,14 @@ class Collected:
     references: dict[int, tuple[float, float]] = field(default_factory=dict)
     torques: dict[int, tuple[float, float]] = field(default_factory=dict)
     odom: dict[int, tuple[float, float]] = field(default_factory=dict)
-    first_wall: float | None = None
-    last_wall: float = 0.0
+    arrival: dict[int, float] = field(default_factory=dict)
     latest_ns: int = 0
     loop: dict[str, str] = field(default_factory=dict)
     warnings: dict[str, str] = field(default_factory=dict)
 
-    def result(self, config: RunConfig) -> RunResult | None:
-        stamps = sorted(self.states)
+    def result(self, config: RunConfig, end_ns: int | None = None) -> RunResult | None:
+        """Samples up to ``end_ns`` (the requested duration; time runs on briefly after it)."""
+        stamps = sorted(t for t in self.states if end_ns is None or t <= end_ns)
         if not stamps:
             return None
 
@@ -93,7 +93,7 @@ class Collected:
             return np.array([source.get(t, (np.nan,) * width) for t in stamps], dtype=float)
 
         state = column(self.states, 6)
-        wall = self.last_wall - (self.first_wall or self.last_wall)
+        wall = self.arrival[stamps[-1]] - self.arrival[stamps[0]]
         return RunResult(
             config=config, time=np.array(stamps, dtype=float) / NANOSECONDS,
             legs=state[:, 0:2], leg_rates=state[:, 2:4], roll=state[:, 4], yaw=state[:, 5],
@@ -152,9 +152,7 @@ class Monitor:
         leg1, leg2 = names.LEG_JOINTS
         data.states[msg.stamp_ns] = (pos[leg1], pos[leg2], vel[leg1], vel[leg2],
                                      pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0))
-        now = time.perf_counter()
-        data.first_wall = data.first_wall if data.first_wall is not None else now
-        data.last_wall = now
+        data.arrival.setdefault(msg.stamp_ns, time.perf_counter())
         data.latest_ns = max(data.latest_ns, msg.stamp_ns)
 
     def _on_reference(self, raw: bytes) -> None:
@@ -247,7 +245,8 @@ def launch(
             executor.shutdown()
             monitor.node.destroy_node()
             rclpy.try_shutdown()
-    return LaunchOutcome(monitor.data.result(config), reason, exit_codes, monitor.data.loop,
+    end = None if duration is None else round(duration * NANOSECONDS)
+    return LaunchOutcome(monitor.data.result(config, end), reason, exit_codes, monitor.data.loop,
                          monitor.data.warnings)
 
 

@@ -35,6 +35,9 @@ class OdometryNode(Node):
         self.create_subscription(msg_type(names.IMU), names.IMU, self._on_imu, topic_qos(names.IMU), raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self._last_publish_ns: int | None = None
+        v = self.params.values
+        self.get_logger().info(f"eq. (5) odometry, radius {v['radius']:g} m, "
+                               f"{v['odom_frame']} -> {v['base_frame']}")
 
     def _on_parameters(self, changes: dict[str, Any]) -> None:
         if "radius" in changes:

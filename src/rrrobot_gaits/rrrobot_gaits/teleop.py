@@ -1,0 +1,148 @@
+"""``teleop_keyboard``: drive RRRobot from a terminal, as the paper's authors drove the prototype.
+
+Keys select gaits (published on the latched ``gait`` topic), nudge the legs in ``manual``
+mode (``leg_targets``), and scale Gait 3's amplitude and frequency (parameters of the gait
+controller). On exit the robot is left holding its pose.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import select
+import sys
+import termios
+import tty
+from typing import TextIO
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+from rrrobot_msgs_py import names
+from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
+from rrrobot_msgs_py.ros import StopRequest, make_executor, msg_type, sim_time_override, topic_qos
+
+GAIT_KEYS = {"1": "yaw_bracket", "2": "gait1", "3": "gait1_prime", "4": "gait2", "5": "gait2_prime",
+             "6": "gait3", "7": "translate", "h": "hold", " ": "hold", "m": "manual"}
+LEG_KEYS = {"q": (0, +1), "a": (0, -1), "w": (1, +1), "s": (1, -1)}
+LEG_STEP = 0.1
+SCALE = 1.25
+
+HELP = f"""RRRobot teleop -- keys:
+  1 yaw_bracket  2 gait1  3 gait1_prime  4 gait2  5 gait2_prime  6 gait3  7 translate
+  h or space: hold the legs where they are      m: manual leg targets
+  manual:  q / a  leg 1 up / down,  w / s  leg 2 up / down  ({LEG_STEP} rad a press)
+  gait3:   + / -  amplitude x / / {SCALE},   ] / [  frequency x / / {SCALE}
+  ?: this help      x or Ctrl-C: quit (the robot is left holding)"""
+
+
+class TeleopNode(Node):
+    def __init__(self, out: TextIO) -> None:
+        super().__init__("teleop_keyboard", parameter_overrides=sim_time_override())
+        self.out = out
+        self._gait_pub = self.create_publisher(msg_type(names.GAIT), names.GAIT, topic_qos(names.GAIT))
+        self._targets_pub = self.create_publisher(msg_type(names.LEG_TARGETS), names.LEG_TARGETS,
+                                                  topic_qos(names.LEG_TARGETS))
+        self.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES, self._on_state,
+                                 topic_qos(names.JOINT_STATES), raw=True)
+        self._params = AsyncParameterClient(self, "gait_controller")
+        self.legs: tuple[float, float] | None = None
+        self.targets: list[float] | None = None
+        self.gait = "?"
+        self.amplitude = math.pi / 8
+        self.frequency = 5.0
+
+    def _on_state(self, raw: bytes) -> None:
+        msg = JointStateMsg.decode(raw)
+        pos = msg.by_name("position")
+        if names.LEG_JOINTS[0] in pos and names.LEG_JOINTS[1] in pos:
+            self.legs = (pos[names.LEG_JOINTS[0]], pos[names.LEG_JOINTS[1]])
+
+    def say(self, text: str) -> None:
+        self.out.write(text.replace("\n", "\r\n") + "\r\n")
+        self.out.flush()
+
+    def select_gait(self, name: str) -> None:
+        self.gait = name
+        self._gait_pub.publish(StringMsg(name).encode())
+        if name == "manual":
+            self.targets = list(self.legs) if self.legs else [0.0, 0.0]
+        self.say(f"gait: {name}")
+
+    def nudge(self, leg: int, sign: int) -> None:
+        if self.gait != "manual" or self.targets is None:
+            self.say("leg keys work in manual mode: press m first")
+            return
+        self.targets[leg] += sign * LEG_STEP
+        self._targets_pub.publish(JointStateMsg(0, names.LEG_JOINTS,
+                                                position=(self.targets[0], self.targets[1])).encode())
+        self.say(f"leg targets: ({self.targets[0]:+.2f}, {self.targets[1]:+.2f}) rad")
+
+    def scale_gait3(self, amplitude: float = 1.0, frequency: float = 1.0) -> None:
+        self.amplitude = min(math.pi, self.amplitude * amplitude)
+        self.frequency = min(100.0, self.frequency * frequency)
+        if not self._params.services_are_ready():
+            self.say("gait_controller parameters are not reachable yet")
+            return
+        self._params.set_parameters([Parameter("amplitude", Parameter.Type.DOUBLE, self.amplitude),
+                                     Parameter("frequency", Parameter.Type.DOUBLE, self.frequency)])
+        self.say(f"gait3: amplitude {self.amplitude:.3f} rad, frequency {self.frequency:.3f} rad/s")
+
+    def on_key(self, key: str) -> bool:
+        """Act on one key; False to quit."""
+        if key in ("x", "\x03", "\x04"):
+            return False
+        if key in GAIT_KEYS:
+            self.select_gait(GAIT_KEYS[key])
+        elif key in LEG_KEYS:
+            self.nudge(*LEG_KEYS[key])
+        elif key in "+-":
+            self.scale_gait3(amplitude=SCALE if key == "+" else 1 / SCALE)
+        elif key in "][":
+            self.scale_gait3(frequency=SCALE if key == "]" else 1 / SCALE)
+        elif key == "?":
+            self.say(HELP)
+        else:
+            self.say(f"unknown key {key!r}; ? for help")
+        return True
+
+    def on_shutdown(self) -> None:
+        self._gait_pub.publish(StringMsg("hold").encode())
+        self.say("left the robot holding; bye")
+
+
+def main(args: list[str] | None = None) -> int:
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    if not sys.stdin.isatty():
+        print("teleop_keyboard needs a terminal (stdin is not a tty)", file=sys.stderr)
+        return 2
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
+    stop.install()
+    fd = sys.stdin.fileno()
+    saved = termios.tcgetattr(fd)
+    node = TeleopNode(sys.stdout)
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        tty.setcbreak(fd)
+        node.say(HELP)
+        while not stop.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=0.02)
+            readable, _, _ = select.select([fd], [], [], 0.02)
+            if readable and not node.on_key(os.read(fd, 1).decode(errors="replace")):
+                break
+    finally:
+        termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+        node.on_shutdown()
+        executor.spin_once(timeout_sec=0.1)  # let the hold reach the wire
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,83 @@
+"""The keyboard teleop in a real pseudo-terminal, against a running simulator and controller."""
+
+from __future__ import annotations
+
+import os
+import pty
+import select
+import subprocess
+import sys
+import time
+
+import pytest
+
+from rrrobot_msgs_py import names
+from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
+from rrrobot_msgs_py.ros import msg_type, topic_qos
+
+from .conftest import Client, Processes
+
+pytestmark = pytest.mark.ros
+
+
+def read_until(fd: int, text: str, timeout: float = 20.0) -> str:
+    seen = ""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        ready, _, _ = select.select([fd], [], [], 0.1)
+        if ready:
+            try:
+                seen += os.read(fd, 4096).decode(errors="replace")
+            except OSError:
+                break
+            if text in seen:
+                return seen
+    raise AssertionError(f"{text!r} not seen; screen was:\n{seen}")
+
+
+def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, str]) -> None:
+    processes.start("sim", "rrrobot_sim.simulator_node")
+    processes.start("gait", "rrrobot_gaits.gait_node", "-p", "gait:=hold")
+    gaits: list[str] = []
+    targets: list[JointStateMsg] = []
+    client.node.create_subscription(msg_type(names.GAIT), names.GAIT,
+                                    lambda raw: gaits.append(StringMsg.decode(raw).data),
+                                    topic_qos(names.GAIT), raw=True)
+    client.node.create_subscription(msg_type(names.LEG_TARGETS), names.LEG_TARGETS,
+                                    lambda raw: targets.append(JointStateMsg.decode(raw)),
+                                    topic_qos(names.LEG_TARGETS), raw=True)
+    main_fd, child_fd = pty.openpty()
+    teleop = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "teleop"], stdin=child_fd,
+                              stdout=child_fd, stderr=child_fd, env=ros_env, close_fds=True)
+    os.close(child_fd)
+    try:
+        screen = read_until(main_fd, "Ctrl-C: quit")
+        assert "yaw_bracket" in screen and "manual" in screen
+        client.spin_until(lambda: client.node.count_publishers(names.GAIT) >= 1)
+        client.spin_for(0.5)
+        os.write(main_fd, b"4")
+        read_until(main_fd, "gait: gait2")
+        client.spin_until(lambda: "gait2" in gaits)
+        os.write(main_fd, b"m")
+        read_until(main_fd, "gait: manual")
+        os.write(main_fd, b"q")
+        read_until(main_fd, "leg targets:")
+        client.spin_until(lambda: targets)
+        os.write(main_fd, b"+")
+        read_until(main_fd, "gait3: amplitude")
+        os.write(main_fd, b"?")
+        read_until(main_fd, "RRRobot teleop -- keys")
+        os.write(main_fd, b"x")
+        read_until(main_fd, "left the robot holding")
+        assert teleop.wait(timeout=10) == 0
+        client.spin_until(lambda: gaits and gaits[-1] == "hold")
+    finally:
+        if teleop.poll() is None:
+            teleop.kill()
+        os.close(main_fd)
+
+
+def test_teleop_refuses_without_a_terminal(ros_env: dict[str, str]) -> None:
+    out = subprocess.run([sys.executable, "-m", "rrrobot_bringup.cli", "teleop"], stdin=subprocess.DEVNULL,
+                         capture_output=True, text=True, env=ros_env, timeout=60, check=False)
+    assert out.returncode == 2 and "needs a terminal" in out.stderr
