@@ -35,7 +35,12 @@ def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignor
     from rrrobot_bringup.config import RunConfig
 
     overrides = {"model": args.model, "gait": args.gait, "cycles": cycles}
-    return RunConfig.from_cli(args.assignments, args.params_files, overrides)
+    base = None
+    if getattr(args, "from_bag", None):
+        from rrrobot_msgs_py.bag import BagReader
+
+        base = RunConfig.metadata_parameters(BagReader(args.from_bag).info.run_parameters)
+    return RunConfig.from_cli(args.assignments, args.params_files, overrides, base=base)
 
 
 def _default_cycles(gait: str) -> int | None:
@@ -48,6 +53,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from rrrobot_msgs_py.bag import BagWriter
 
     config = _config(args, args.cycles)
+    if args.from_bag and args.duration is None:
+        from rrrobot_msgs_py.bag import BagReader
+
+        args.duration = BagReader(args.from_bag).info.end_ns / 1e9  # the same span as the bag
     if args.cycles is None and config.gait["cycles"] == 0 and args.duration is None:
         config = _config(args, _default_cycles(config.gait["gait"]))
     if args.duration is not None:
@@ -143,6 +152,33 @@ def cmd_launch(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_record(args: argparse.Namespace) -> int:
+    from rrrobot_bringup import version_info
+    from rrrobot_bringup.recorder import record
+
+    Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+    namespace = f"/{args.namespace.strip('/')}" if args.namespace.strip("/") else ""
+    counts = record(args.output, args.topics, namespace=namespace, compression=args.compression,
+                    run_metadata={"command": "record", **version_info()}, duration=args.duration)
+    print(f"rrrobot record: {sum(counts.values())} messages written to {args.output}")
+    for topic, count in sorted(counts.items()):
+        print(f"  {topic:<24} {count}")
+    return 0
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.player import play
+    from rrrobot_bringup.progress import ProgressBar
+
+    bar = ProgressBar("play", enabled=not args.quiet)
+    sent = play(args.bag, rate=args.rate, loop=args.loop, topics=args.topics,
+                start_offset=args.start_offset, allow_truncated=args.allow_truncated,
+                wait_for_subscribers=args.wait, progress=bar.update)
+    bar.close()
+    print(f"rrrobot play: {sum(sent.values())} messages published")
+    return 0
+
+
 def cmd_teleop(args: argparse.Namespace) -> int:
     from rrrobot_gaits.teleop import main as teleop_main
 
@@ -187,6 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--no-record", action="store_true", help="do not write a bag")
     sim.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     sim.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
+    sim.add_argument("--from-bag", metavar="MCAP",
+                     help="re-simulate the run recorded in a bag: its parameters and duration")
     sim.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     sim.set_defaults(func=cmd_simulate)
 
@@ -207,6 +245,31 @@ def build_parser() -> argparse.ArgumentParser:
     lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
     lau.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     lau.set_defaults(func=cmd_launch)
+
+    rec = sub.add_parser("record", help="record topics to a rosbag2-compatible MCAP file",
+                         description="Records the given topics (default: every topic of the stack) "
+                                     "until Ctrl-C or SIGTERM, which finalize the file.")
+    rec.add_argument("topics", nargs="*", help="topics to record (default: the stack's)")
+    rec.add_argument("--output", "-o", required=True, help="MCAP file to write")
+    rec.add_argument("--namespace", default="", help="namespace of relative topic names")
+    rec.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    rec.add_argument("--duration", type=float, help="stop after this much sim time, s")
+    rec.set_defaults(func=cmd_record)
+
+    ply = sub.add_parser("play", help="publish a bag's topics with their QoS and /clock",
+                         description="Plays a bag onto its topics, paced by log time.")
+    ply.add_argument("bag", help="MCAP file")
+    ply.add_argument("--rate", type=float, default=1.0, help="speed factor (1.0)")
+    ply.add_argument("--loop", action="store_true", help="start again at the end")
+    ply.add_argument("--topics", nargs="+", help="only these topics")
+    ply.add_argument("--start-offset", type=float, default=0.0, help="skip this many seconds")
+    ply.add_argument("--allow-truncated", action="store_true",
+                     help="play what a truncated bag's complete chunks hold")
+    ply.add_argument("--wait", type=float, default=2.0, metavar="SECONDS",
+                     help="wait up to SECONDS (2) for a subscriber on every played topic, so "
+                          "nodes that are just discovering the player miss nothing; 0: start at once")
+    ply.add_argument("--quiet", "-q", action="store_true")
+    ply.set_defaults(func=cmd_play)
 
     tel = sub.add_parser("teleop", help="drive the robot from the keyboard (needs a terminal)",
                          description="Keys select gaits, nudge legs in manual mode, scale Gait 3; "

@@ -61,10 +61,27 @@ class RunConfig:
 
     @classmethod
     def from_cli(cls, assignments: list[str], params_files: list[str],
-                 overrides: dict[str, Any] | None = None) -> RunConfig:
-        pairs = [parameters.parse_assignment(a) for a in assignments]
+                 overrides: dict[str, Any] | None = None, *,
+                 base: dict[str, Any] | None = None) -> RunConfig:
+        """Defaults, then ``base`` (``node.name`` values), params files, ``-p``, ``overrides``."""
+        pairs = list((base or {}).items())
+        pairs += [parameters.parse_assignment(a) for a in assignments]
         pairs += [(name, value) for name, value in (overrides or {}).items() if value is not None]
         return cls(parameters.resolve(pairs, params_files))
+
+    @staticmethod
+    def metadata_parameters(metadata: dict[str, str]) -> dict[str, Any]:
+        """The ``node.name`` parameters stored in a bag's ``rrrobot`` metadata record."""
+        import yaml
+
+        values = {}
+        for key, text in metadata.items():
+            node, _, name = key.partition(".")
+            if node in parameters.NODES and name in parameters.NODES[node]:
+                values[key] = yaml.safe_load(text)
+        if not values:
+            raise parameters.ParameterValueError("the bag holds no rrrobot run parameters")
+        return values
 
     @property
     def simulator(self) -> dict[str, Any]:

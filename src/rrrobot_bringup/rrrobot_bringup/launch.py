@@ -26,6 +26,7 @@ import yaml
 
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult
+from rrrobot_bringup.recorder import FLUSH_PERIOD
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.messages import (
@@ -223,8 +224,12 @@ def launch(
                     env=dict(os.environ), start_new_session=True)
             _start_when_connected(monitor.node, executor, namespace, bag is not None, processes, stop)
             end_ns = None if duration is None else round(duration * NANOSECONDS)
+            last_flush = time.monotonic()
             while not stop.requested:
                 executor.spin_once(timeout_sec=0.05)
+                if bag is not None and time.monotonic() - last_flush >= FLUSH_PERIOD:
+                    bag.flush()  # after a SIGKILL every complete chunk is on disk
+                    last_flush = time.monotonic()
                 if progress is not None and duration:
                     progress(monitor.data.latest_ns / NANOSECONDS, duration)
                 if end_ns is not None and monitor.data.latest_ns >= end_ns:

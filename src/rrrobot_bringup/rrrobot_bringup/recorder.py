@@ -61,3 +61,113 @@ class Recorder:
         self.received[topic] += 1
         if self._on_message is not None:
             self._on_message(topic, data)
+
+
+FLUSH_PERIOD = 0.5
+"""Wall seconds between flushes: after a SIGKILL everything older is on disk."""
+
+
+def offered_qos(node: Node, topic: str, fallback: QosSpec) -> QosSpec:
+    """The QoS to subscribe with, adapted to the publishers already there (as rosbag2 does):
+    reliable only if every publisher is, transient local only if every publisher is."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    infos = node.get_publishers_info_by_topic(topic)
+    if not infos:
+        return fallback
+    reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+    latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+    return QosSpec(reliability="reliable" if reliable else "best_effort",
+                   durability="transient_local" if latched else "volatile",
+                   history=fallback.history, depth=fallback.depth)
+
+
+class TopicRecorder:
+    """``rrrobot record``: records named topics, subscribing to each once it is known.
+
+    Stack topics are subscribed at once with the stack's QoS; any other topic is subscribed
+    when it appears in the graph, with its publishers' QoS and the definition of its type
+    from the ament share directories.
+    """
+
+    def __init__(self, node: Node, bag: BagWriter, topics: Iterable[str], namespace: str = "") -> None:
+        self.node = node
+        self.bag = bag
+        self.received: dict[str, int] = {}
+        self._pending: dict[str, str] = {}
+        known = {names.resolve(t, namespace): t for t in names.TOPIC_TYPES}
+        for topic in topics:
+            resolved = names.resolve(topic, namespace)
+            if resolved in known:
+                short = known[resolved]
+                self._subscribe(resolved, names.TOPIC_TYPES[short], TOPIC_QOS.get(short, QosSpec()))
+            else:
+                self._pending[resolved] = topic
+        self.discover()
+
+    def _subscribe(self, topic: str, type_name: str, qos: QosSpec, definition: str | None = None) -> None:
+        self.bag.add_topic(topic, type_name, qos, definition=definition)
+        self.received[topic] = 0
+        self.node.create_subscription(message_class(type_name), topic,
+                                      functools.partial(self._write, topic, type_name),
+                                      qos_profile(qos), raw=True)
+        self.node.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def discover(self) -> None:
+        """Subscribe to pending topics that have appeared in the graph."""
+        from rrrobot_msgs_py.definitions import full_definition
+
+        if not self._pending:
+            return
+        for topic, types in self.node.get_topic_names_and_types():
+            if topic in self._pending and types:
+                type_name = types[0]
+                qos = offered_qos(self.node, topic, QosSpec(history="keep_all", depth=1000))
+                self._subscribe(topic, type_name, qos, definition=full_definition(type_name))
+                del self._pending[topic]
+
+    def _write(self, topic: str, type_name: str, data: bytes) -> None:
+        now = self.node.get_clock().now().nanoseconds
+        self.bag.write(topic, log_time_ns(type_name, data, now), data)
+        self.received[topic] += 1
+
+
+def record(output: str, topics: list[str], *, namespace: str = "", compression: str = "zstd",
+           run_metadata: dict[str, str] | None = None, duration: float | None = None,
+           echo: Callable[[str], None] = print) -> dict[str, int]:
+    """Record until SIGINT/SIGTERM (or ``duration`` sim seconds); returns messages per topic."""
+    import time
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    from rrrobot_msgs_py.ros import StopRequest, make_executor, sim_time_override
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopRequest()
+    stop.install()
+    node = Node("rrrobot_recorder", namespace=namespace or None, parameter_overrides=sim_time_override())
+    executor = make_executor()
+    executor.add_node(node)
+    try:
+        with BagWriter(output, compression=compression, run_metadata=run_metadata) as bag:
+            recorder = TopicRecorder(node, bag, topics or list(STACK_TOPICS), namespace)
+            echo(f"rrrobot record: writing {output}; Ctrl-C to stop")
+            last_flush = last_discover = time.monotonic()
+            end_ns = None if duration is None else round(duration * 1e9)
+            while not stop.requested and rclpy.ok():
+                executor.spin_once(timeout_sec=0.05)
+                now = time.monotonic()
+                if now - last_flush >= FLUSH_PERIOD:
+                    bag.flush()
+                    last_flush = now
+                if now - last_discover >= 0.5:
+                    recorder.discover()
+                    last_discover = now
+                if end_ns is not None and node.get_clock().now().nanoseconds >= end_ns:
+                    break
+            return dict(recorder.received)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()

@@ -129,7 +129,8 @@ class BagWriter:
         return {topic: entry.count for topic, entry in self._topics.items()}
 
     def flush(self) -> None:
-        """Push the data written so far to the operating system."""
+        """Push every complete chunk written so far to the operating system (a crash then
+        loses at most the chunk being filled)."""
         self._file.flush()
 
     def close(self) -> None:

@@ -231,4 +231,9 @@ def resolve(
     for name, value in assignments:
         node, _, short = name.rpartition(".")
         assign(node or None, short, value, f"-p {name}")
+    sim, gait = values["simulator"], values["gait_controller"]
+    if sim["lockstep"] and gait["control_rate"] < sim["publish_rate"]:
+        raise ParameterValueError(
+            f"in lockstep every state needs an answer: control_rate ({gait['control_rate']:g} Hz) "
+            f"must be >= publish_rate ({sim['publish_rate']:g} Hz)")
     return values
