@@ -110,7 +110,7 @@ def main() -> None:
     parser.add_argument("--sim-seconds", type=float, default=20.0)
     parser.add_argument("--realtime-seconds", type=float, default=60.0)
     args = parser.parse_args()
-    os.environ.setdefault("ROS_DOMAIN_ID", "77")
+    os.environ.setdefault("ROS_DOMAIN_ID", "100")
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     if args.ponger:
         ponger()

@@ -9,13 +9,14 @@ value for ``/clock``, and the recorder's sim time otherwise.
 from __future__ import annotations
 
 import functools
+import struct
 from collections.abc import Callable, Iterable
+from typing import Any
 
 from rclpy.node import Node
 
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagWriter
-from rrrobot_msgs_py.cdr import CdrReader
 from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
 from rrrobot_msgs_py.ros import message_class, qos_profile
 
@@ -24,43 +25,16 @@ STACK_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS
 """What ``rrrobot launch --record`` and ``rrrobot record`` take by default."""
 
 
-def log_time_ns(type_name: str, data: bytes, fallback_ns: int) -> int:
-    """Sim time of a message: header stamp, clock value, or ``fallback_ns``."""
-    if type_name in names.STAMPED_TYPES or type_name == "rosgraph_msgs/msg/Clock":
-        try:
-            return CdrReader(data).time()
-        except ValueError:
-            return fallback_ns
-    return fallback_ns
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the CDR header
+_STAMP_FIRST = names.STAMPED_TYPES | {"rosgraph_msgs/msg/Clock"}
 
 
-class Recorder:
-    """Subscribes ``topics`` on ``node`` and appends every message to ``bag``."""
-
-    def __init__(self, node: Node, bag: BagWriter, topics: Iterable[str], namespace: str = "",
-                 on_message: Callable[[str, bytes], None] | None = None) -> None:
-        self.node = node
-        self.bag = bag
-        self.received: dict[str, int] = {}
-        for topic in topics:
-            type_name = names.TOPIC_TYPES[topic]
-            qos = TOPIC_QOS.get(topic, QosSpec())
-            resolved = names.resolve(topic, namespace)
-            bag.add_topic(resolved, type_name, qos)
-            self.received[resolved] = 0
-            # A partial, not a closure with default arguments: rclpy counts a callback's
-            # parameters to decide whether to pass MessageInfo as the second one.
-            node.create_subscription(message_class(type_name), resolved,
-                                     functools.partial(self._write, resolved, type_name),
-                                     qos_profile(qos), raw=True)
-        self._on_message = on_message
-
-    def _write(self, topic: str, type_name: str, data: bytes) -> None:
-        now = self.node.get_clock().now().nanoseconds
-        self.bag.write(topic, log_time_ns(type_name, data, now), data)
-        self.received[topic] += 1
-        if self._on_message is not None:
-            self._on_message(topic, data)
+def log_time_ns(type_name: str, data: bytes, clock: Callable[[], int]) -> int:
+    """Sim time of a message: its header stamp, the clock value, or else ``clock()``."""
+    if type_name in _STAMP_FIRST and len(data) >= 12:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        return int(sec * 1_000_000_000 + nanosec)
+    return clock()
 
 
 FLUSH_PERIOD = 0.5
@@ -82,18 +56,21 @@ def offered_qos(node: Node, topic: str, fallback: QosSpec) -> QosSpec:
                    history=fallback.history, depth=fallback.depth)
 
 
-class TopicRecorder:
-    """``rrrobot record``: records named topics, subscribing to each once it is known.
+class Recorder:
+    """Records named topics into ``bag``, subscribing to each once it is known.
 
     Stack topics are subscribed at once with the stack's QoS; any other topic is subscribed
-    when it appears in the graph, with its publishers' QoS and the definition of its type
-    from the ament share directories.
+    when it appears in the graph (:meth:`discover`), with its publishers' QoS and the
+    definition of its type from the ament share directories. ``on_message(topic, data)``
+    sees every message after it is written.
     """
 
-    def __init__(self, node: Node, bag: BagWriter, topics: Iterable[str], namespace: str = "") -> None:
+    def __init__(self, node: Node, bag: BagWriter, topics: Iterable[str], namespace: str = "",
+                 on_message: Callable[[str, bytes], None] | None = None) -> None:
         self.node = node
         self.bag = bag
         self.received: dict[str, int] = {}
+        self._on_message = on_message
         self._pending: dict[str, str] = {}
         known = {names.resolve(t, namespace): t for t in names.TOPIC_TYPES}
         for topic in topics:
@@ -126,10 +103,35 @@ class TopicRecorder:
                 self._subscribe(topic, type_name, qos, definition=full_definition(type_name))
                 del self._pending[topic]
 
+    def _now(self) -> int:
+        return int(self.node.get_clock().now().nanoseconds)
+
     def _write(self, topic: str, type_name: str, data: bytes) -> None:
-        now = self.node.get_clock().now().nanoseconds
-        self.bag.write(topic, log_time_ns(type_name, data, now), data)
+        self.bag.write(topic, log_time_ns(type_name, data, self._now), data)
         self.received[topic] += 1
+        if self._on_message is not None:
+            self._on_message(topic, data)
+
+
+DRAIN_QUIET = 0.3
+DRAIN_LIMIT = 10.0
+
+
+def drain(executor: Any, recorder: Recorder) -> None:
+    """Take what DDS already delivered: a stop must not drop samples waiting in the queues.
+
+    Spins until nothing new arrived for ``DRAIN_QUIET`` s (at most ``DRAIN_LIMIT`` s).
+    """
+    import time
+
+    deadline = time.monotonic() + DRAIN_LIMIT
+    quiet_since = time.monotonic()
+    seen = sum(recorder.received.values())
+    while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET:
+        executor.spin_once(timeout_sec=0.05)
+        now_seen = sum(recorder.received.values())
+        if now_seen != seen:
+            seen, quiet_since = now_seen, time.monotonic()
 
 
 def record(output: str, topics: list[str], *, namespace: str = "", compression: str = "zstd",
@@ -151,7 +153,7 @@ def record(output: str, topics: list[str], *, namespace: str = "", compression: 
     executor.add_node(node)
     try:
         with BagWriter(output, compression=compression, run_metadata=run_metadata) as bag:
-            recorder = TopicRecorder(node, bag, topics or list(STACK_TOPICS), namespace)
+            recorder = Recorder(node, bag, topics or list(STACK_TOPICS), namespace)
             echo(f"rrrobot record: writing {output}; Ctrl-C to stop")
             last_flush = last_discover = time.monotonic()
             end_ns = None if duration is None else round(duration * 1e9)
@@ -166,6 +168,7 @@ def record(output: str, topics: list[str], *, namespace: str = "", compression: 
                     last_discover = now
                 if end_ns is not None and node.get_clock().now().nanoseconds >= end_ns:
                     break
+            drain(executor, recorder)
             return dict(recorder.received)
     finally:
         executor.shutdown()
