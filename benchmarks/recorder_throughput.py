@@ -81,7 +81,8 @@ def blaster(count: int) -> None:
     for topic, type_name, _ in mix:
         if topic not in pubs:
             short = topic.lstrip("/") if topic != names.CLOCK else topic
-            pubs[topic] = node.create_publisher(message_class(type_name), topic, qos_profile(TOPIC_QOS[short]))
+            qos = qos_profile(TOPIC_QOS[short])
+            pubs[topic] = node.create_publisher(message_class(type_name), topic, qos)
     deadline = time.monotonic() + 20
     while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
         time.sleep(0.05)
@@ -99,14 +100,41 @@ def blaster(count: int) -> None:
     rclpy.try_shutdown()
 
 
-def over_dds(count: int, directory: Path) -> tuple[float, int, int]:
+def sink() -> None:
+    """Child: subscribe to the mix and only count (the transport's own limit)."""
+    import rclpy
+    from rclpy.node import Node
+
+    from rrrobot_msgs_py.ros import StopRequest, make_executor, message_class, qos_profile
+
+    rclpy.init()
+    node = Node("bench_sink")
+    count = [0]
+    for topic in sorted({t for t, _, _ in message_mix(200)}):
+        short = topic if topic == names.CLOCK else topic.lstrip("/")
+        node.create_subscription(message_class(names.TOPIC_TYPES[short]), topic,
+                                 lambda data: count.__setitem__(0, count[0] + 1),
+                                 qos_profile(TOPIC_QOS[short]), raw=True)
+    stop = StopRequest()
+    stop.install()
+    executor = make_executor()
+    executor.add_node(node)
+    while not stop.requested:
+        executor.spin_once(timeout_sec=0.05)
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+def over_dds(count: int, directory: Path, *, record: bool) -> tuple[float, int, int | None]:
+    """Publish ``count`` messages to ``rrrobot record`` (or to a do-nothing sink)."""
     env = dict(os.environ)
     env.setdefault("ROS_DOMAIN_ID", "101")
     env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     out = directory / "dds.mcap"
     topics = sorted({t for t, _, _ in message_mix(200)})
-    recorder = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "record", "-o", str(out),
-                                 *topics], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    command = ([sys.executable, "-m", "rrrobot_bringup.cli", "record", "-o", str(out), *topics] if record
+               else [sys.executable, __file__, "--sink"])
+    recorder = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     time.sleep(1.5)
     result = subprocess.run([sys.executable, __file__, "--blaster", str(count)], env=env,
                             capture_output=True, text=True, check=True, timeout=600)
@@ -115,7 +143,7 @@ def over_dds(count: int, directory: Path) -> tuple[float, int, int]:
         print("warning: the recorder did not acknowledge every sample within 120 s")
     recorder.send_signal(signal.SIGINT)
     recorder.wait(timeout=60)
-    written = BagReader(out).info.message_count
+    written = BagReader(out).info.message_count if record else None
     return int(published) / float(elapsed), int(published), written
 
 
@@ -123,20 +151,28 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--messages", type=int, default=60000)
     parser.add_argument("--blaster", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--sink", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.blaster:
         blaster(args.blaster)
+        return
+    if args.sink:
+        sink()
         return
     mix = message_mix(args.messages)
     with tempfile.TemporaryDirectory() as tmp:
         baseline = raw_mcap(mix)
         mine = ours(mix, Path(tmp))
-        rate, published, written = over_dds(args.messages, Path(tmp))
+        transport, _, _ = over_dds(args.messages, Path(tmp), record=False)
+        rate, published, written = over_dds(args.messages, Path(tmp), record=True)
+    assert written is not None
     print(f"stack message mix from {MIX_SOURCE.name}, {args.messages} messages, zstd chunks")
     print(f"raw mcap writer          {baseline:10.0f} msg/s   (baseline)")
     print(f"BagWriter, in process    {mine:10.0f} msg/s   {mine / baseline:6.1%} of raw")
-    print(f"rrrobot record over DDS  {rate:10.0f} msg/s   {rate / baseline:6.1%} of raw; "
-          f"published {published}, written {written}, lost {published - written}")
+    print(f"DDS to a counting sink   {transport:10.0f} msg/s   (rclpy publisher -> subscriber limit)")
+    print(f"rrrobot record over DDS  {rate:10.0f} msg/s   {rate / baseline:6.1%} of raw, "
+          f"{rate / transport:6.1%} of the sink; published {published}, written {written}, "
+          f"lost {published - written}")
 
 
 if __name__ == "__main__":
