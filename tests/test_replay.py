@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 import yaml
@@ -78,22 +80,36 @@ def play(env: dict[str, str], bag: Path, *topics: str) -> None:
     assert out.returncode == 0, out.stderr
 
 
+def replay(bag: Path, processes: Processes, client: Client, env: dict[str, str], directory: Path,
+           node: str, module: str, inputs: tuple[str, ...], output: str,
+           decode: Callable[[bytes], Any]) -> tuple[dict[int, Any], list[Any]]:
+    """Start ``node`` with the bag's parameters, play ``inputs`` into it, collect ``output``.
+
+    Returns what the node published, by stamp, and what the bag recorded on ``output``.
+    """
+    processes.start(node, module, "--params-file", str(node_params_file(bag, node, directory)))
+    got: dict[int, Any] = {}
+
+    def keep(raw: bytes) -> None:
+        message = decode(raw)
+        got.setdefault(message.stamp_ns, message)
+
+    client.node.create_subscription(msg_type(output), output, keep, topic_qos(output), raw=True)
+    client.spin_until(lambda: client.node.count_publishers(output) >= 1)
+    client.spin_for(0.5)
+    play(env, bag, *inputs)
+    recorded = [decode(m.data) for m in BagReader(bag).messages([names.resolve(output)])]
+    client.spin_until(lambda: len(got) >= len(recorded), timeout=30)
+    return got, recorded
+
+
 @pytest.mark.ros
 @pytest.mark.parametrize("bag", GOLDEN, ids=lambda p: p.stem)
 def test_odometry_replay(bag: Path, processes: Processes, client: Client, ros_env: dict[str, str],
                          tmp_path: Path) -> None:
-    processes.start("odometry", "rrrobot_estimator.odometry_node", "--params-file",
-                    str(node_params_file(bag, "odometry", tmp_path)))
-    got: dict[int, OdometryMsg] = {}
-    client.node.create_subscription(msg_type(names.ODOM), names.ODOM,
-                                    lambda raw: got.setdefault(OdometryMsg.decode(raw).stamp_ns,
-                                                               OdometryMsg.decode(raw)),
-                                    topic_qos(names.ODOM), raw=True)
-    client.spin_until(lambda: client.node.count_publishers(names.ODOM) >= 1)
-    client.spin_for(0.5)
-    play(ros_env, bag, names.CLOCK, names.IMU)
-    recorded = [OdometryMsg.decode(m.data) for m in BagReader(bag).messages([names.resolve(names.ODOM)])]
-    client.spin_until(lambda: len(got) >= len(recorded), timeout=30)
+    got, recorded = replay(bag, processes, client, ros_env, tmp_path, "odometry",
+                           "rrrobot_estimator.odometry_node", (names.CLOCK, names.IMU), names.ODOM,
+                           OdometryMsg.decode)
     for expected in recorded:
         actual = got[expected.stamp_ns]
         assert actual.position == pytest.approx(expected.position, abs=ODOM_TOLERANCE_M)
@@ -105,18 +121,8 @@ def test_odometry_replay(bag: Path, processes: Processes, client: Client, ros_en
 @pytest.mark.parametrize("bag", GOLDEN, ids=lambda p: p.stem)
 def test_gait_controller_replay(bag: Path, processes: Processes, client: Client, ros_env: dict[str, str],
                                 tmp_path: Path) -> None:
-    processes.start("gait", "rrrobot_gaits.gait_node", "--params-file",
-                    str(node_params_file(bag, "gait_controller", tmp_path)))
-    got: dict[int, JointStateMsg] = {}
-    client.node.create_subscription(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
-                                    lambda raw: got.setdefault(JointStateMsg.decode(raw).stamp_ns,
-                                                               JointStateMsg.decode(raw)),
-                                    topic_qos(names.JOINT_COMMANDS), raw=True)
-    client.spin_until(lambda: client.node.count_publishers(names.JOINT_COMMANDS) >= 1)
-    client.spin_for(0.5)
-    play(ros_env, bag, names.CLOCK, names.JOINT_STATES)
-    recorded = [JointStateMsg.decode(m.data)
-                for m in BagReader(bag).messages([names.resolve(names.JOINT_COMMANDS)])]
-    client.spin_until(lambda: len(got) >= len(recorded), timeout=30)
+    got, recorded = replay(bag, processes, client, ros_env, tmp_path, "gait_controller",
+                           "rrrobot_gaits.gait_node", (names.CLOCK, names.JOINT_STATES),
+                           names.JOINT_COMMANDS, JointStateMsg.decode)
     for expected in recorded:
         assert got[expected.stamp_ns].effort == pytest.approx(expected.effort, abs=TORQUE_TOLERANCE_NM)

@@ -12,44 +12,21 @@ from typing import Any
 from rrrobot_estimator.unicycle import UnicycleOdometry
 from rrrobot_gaits.controller import GaitController
 from rrrobot_gaits.gaits import Gait3Settings, make_gait
-from rrrobot_gaits.pd import PDGains
 from rrrobot_msgs_py import parameters
-from rrrobot_sim.models import Model
-from rrrobot_sim.parameters import RobotParameters
 from rrrobot_sim.simulation import NANOSECONDS, Simulation
 
 
-def robot_parameters(sim: dict[str, Any]) -> RobotParameters:
-    return RobotParameters(
-        body_mass=sim["body_mass"], leg_mass=sim["leg_mass"], leg_length=sim["leg_length"],
-        hip_offset=sim["hip_offset"], roll_damping=sim["roll_damping"],
-        yaw_damping=sim["yaw_damping"])
-
-
 def make_simulation(sim: dict[str, Any], initial_legs: tuple[float, float]) -> Simulation:
-    return Simulation(Model(sim["model"], robot_parameters(sim)), physics_rate=sim["physics_rate"],
-                      torque_limit=sim["torque_limit"], initial_legs=initial_legs)
-
-
-def gait3_settings(gait: dict[str, Any]) -> Gait3Settings:
-    return Gait3Settings(amplitude=gait["amplitude"], frequency=gait["frequency"],
-                         phase=(gait["phase"][0], gait["phase"][1]),
-                         offset=(gait["offset"][0], gait["offset"][1]), ramp_time=gait["ramp_time"])
-
-
-def pd_gains(gait: dict[str, Any]) -> PDGains:
-    return PDGains(kp=gait["kp"], kd=gait["kd"], torque_limit=gait["torque_limit"],
-                   feedforward_inertia=gait["feedforward_inertia"])
+    return Simulation.from_values(sim, initial_legs)
 
 
 def make_controller(gait: dict[str, Any]) -> GaitController:
-    return GaitController(gait["gait"], cycles=gait["cycles"], gait3=gait3_settings(gait),
-                          gains=pd_gains(gait))
+    return GaitController.from_values(gait)
 
 
 def start_pose(gait: dict[str, Any]) -> tuple[float, float]:
     """Where the selected gait starts (the legs' initial pose unless set explicitly)."""
-    g = make_gait(gait["gait"], cycles=gait["cycles"], gait3=gait3_settings(gait))
+    g = make_gait(gait["gait"], cycles=gait["cycles"], gait3=Gait3Settings.from_values(gait))
     return g.start_pose
 
 

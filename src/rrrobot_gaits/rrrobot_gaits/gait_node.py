@@ -37,25 +37,12 @@ GAIN_PARAMETERS = {"kp", "kd", "torque_limit", "feedforward_inertia"}
 GAIT3_PARAMETERS = {"amplitude", "frequency", "phase", "offset", "ramp_time"}
 
 
-def gains_of(values: dict[str, Any]) -> PDGains:
-    return PDGains(kp=values["kp"], kd=values["kd"], torque_limit=values["torque_limit"],
-                   feedforward_inertia=values["feedforward_inertia"])
-
-
-def gait3_of(values: dict[str, Any]) -> Gait3Settings:
-    return Gait3Settings(amplitude=values["amplitude"], frequency=values["frequency"],
-                         phase=(values["phase"][0], values["phase"][1]),
-                         offset=(values["offset"][0], values["offset"][1]),
-                         ramp_time=values["ramp_time"])
-
-
 class GaitControllerNode(Node):
     def __init__(self) -> None:
         super().__init__("gait_controller", parameter_overrides=sim_time_override())
         self.params = ParameterBinder(self, GAIT_CONTROLLER, self._on_parameters)
         v = self.params.values
-        self.controller = GaitController(v["gait"], cycles=v["cycles"], gait3=gait3_of(v),
-                                         gains=gains_of(v))
+        self.controller = GaitController.from_values(v)
         self.diagnostics = Diagnostics(self, "rrrobot_gaits")
         self._command_pub = self.create_publisher(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
                                                   topic_qos(names.JOINT_COMMANDS))
@@ -151,12 +138,12 @@ class GaitControllerNode(Node):
     def _on_parameters(self, changes: dict[str, Any]) -> None:
         merged = {**self.params.values, **changes}
         if GAIN_PARAMETERS & changes.keys():
-            self.controller.set_gains(gains_of(merged))
+            self.controller.set_gains(PDGains.from_values(merged))
         if "cycles" in changes:
             self.controller.cycles = merged["cycles"]
         if GAIT3_PARAMETERS & changes.keys():
             t, pose = self._now()
-            self.controller.set_gait3(gait3_of(merged), t, pose)
+            self.controller.set_gait3(Gait3Settings.from_values(merged), t, pose)
         if "gait" in changes:
             t, pose = self._now()
             self.controller.select(merged["gait"], t, pose)  # GaitError refuses the change

@@ -8,7 +8,9 @@ nanoseconds so that stamps derived from it never drift.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 from rrrobot_sim.models import Model, body_angular_velocity
 
@@ -98,6 +100,15 @@ class Simulation:
         self.torque_limit = float(torque_limit)
         self.initial_legs = (float(initial_legs[0]), float(initial_legs[1]))
         self.reset()
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any], initial_legs: tuple[float, float]) -> Simulation:
+        """From the simulator's ROS parameters (model, masses, damping, rates, limit)."""
+        from rrrobot_sim.parameters import RobotParameters
+
+        return cls(Model(values["model"], RobotParameters.from_values(values)),
+                   physics_rate=values["physics_rate"], torque_limit=values["torque_limit"],
+                   initial_legs=initial_legs)
 
     def reconfigure(self, *, model: Model | None = None, physics_rate: float | None = None,
                     torque_limit: float | None = None) -> None:

@@ -89,21 +89,13 @@ class RealtimeLoopStats:
                 "late_steps": str(self.late)}
 
 
-def robot_parameters(values: dict[str, Any]) -> RobotParameters:
-    return RobotParameters(
-        body_mass=values["body_mass"], leg_mass=values["leg_mass"], leg_length=values["leg_length"],
-        hip_offset=values["hip_offset"], roll_damping=values["roll_damping"],
-        yaw_damping=values["yaw_damping"])
-
-
 class SimulatorNode(Node):
     def __init__(self) -> None:
         super().__init__("simulator")
         self.params = ParameterBinder(self, SIMULATOR, self._on_parameters)
         v = self.params.values
         legs = v["initial_leg_angles"] or [0.0, 0.0]
-        self.sim = Simulation(Model(v["model"], robot_parameters(v)), physics_rate=v["physics_rate"],
-                              torque_limit=v["torque_limit"], initial_legs=(legs[0], legs[1]))
+        self.sim = Simulation.from_values(v, (legs[0], legs[1]))
         self.diagnostics = Diagnostics(self, "rrrobot_sim")
         self._clock_pub = self.create_publisher(msg_type(names.CLOCK), names.CLOCK, topic_qos(names.CLOCK))
         self._state_pub = self.create_publisher(msg_type(names.JOINT_STATES), names.JOINT_STATES,
@@ -138,7 +130,7 @@ class SimulatorNode(Node):
     def _on_parameters(self, changes: dict[str, Any]) -> None:
         merged = {**self.params.values, **changes}
         if {"roll_damping", "yaw_damping"} & changes.keys():
-            self.sim.reconfigure(model=Model(merged["model"], robot_parameters(merged)))
+            self.sim.reconfigure(model=Model(merged["model"], RobotParameters.from_values(merged)))
         if "physics_rate" in changes or "torque_limit" in changes:
             self.sim.reconfigure(physics_rate=merged["physics_rate"], torque_limit=merged["torque_limit"])
         if "initial_leg_angles" in changes:
