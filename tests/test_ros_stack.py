@@ -213,3 +213,12 @@ def test_odometry_node_and_reset(processes: Processes, client: Client) -> None:
     client.spin_until(lambda: odom and odom[-1].stamp_ns == 500_000_000)
     assert odom[-1].position[1] == pytest.approx(-0.2 * 0.25, rel=1e-9)
     assert client.call(Trigger, "/odometry/reset", Trigger.Request()).success
+
+
+def test_launch_in_a_namespace(ros_env: dict[str, str], tmp_path: Path) -> None:
+    out = run_cli(ros_env, tmp_path, "launch", "--namespace", "robot2", "--gait", "gait1", "--duration", "1",
+                  "--record", "ns.mcap", "-q")
+    assert out.returncode == 0, out.stdout + out.stderr
+    topics = BagReader(tmp_path / "ns.mcap").info.topics
+    assert topics["/robot2/joint_states"].count == topics["/robot2/joint_commands"].count >= 201
+    assert topics["/clock"].count >= 201  # the clock stays global
