@@ -20,11 +20,16 @@ if [[ -x "$venv/bin/python" && -f "$stamp" && "$(cat "$stamp")" == "$want" ]]; t
 fi
 echo "setup: installing into $venv (first run takes about a minute)" >&2
 [[ -x "$venv/bin/python" ]] || "$python" -m venv "$venv"
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check -r "$root/requirements-dev.txt"
+# Some machines' pip configuration names local indexes that do not exist; pip warns about each
+# of them for every package. Those lines say nothing about this install, so they are dropped.
+quiet_pip() {
+  "$venv/bin/python" -m pip "$@" --quiet --disable-pip-version-check 2>&1 \
+    | { grep -v "^WARNING: Location 'file:" || true; }
+}
+quiet_pip install -r "$root/requirements-dev.txt"
 editable=()
 for pkg in "${packages[@]}"; do editable+=(-e "$root/src/$pkg"); done
-"$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-deps \
-  --no-build-isolation "${editable[@]}"
+quiet_pip install --no-deps --no-build-isolation "${editable[@]}"
 "$venv/bin/python" -c "import rclpy, sensor_msgs.msg, rrrobot_bringup" \
   || { echo "setup: the environment does not import rclpy; see ROS-ON-PYPI notes" >&2; exit 1; }
 echo "$want" > "$stamp"

@@ -93,6 +93,11 @@ def test_launch_is_deterministic_and_equals_simulate(ros_env: dict[str, str], tm
     assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
     commands = [JointStateMsg.decode(d) for d in a[names.JOINT_COMMANDS]]
     assert [c.stamp_ns for c in commands] == stamps  # each command answers the state of its stamp
+    clock = [m.log_time_ns for m in BagReader(tmp_path / "a.mcap").messages([names.CLOCK])
+             if m.log_time_ns <= end]
+    assert clock == stamps  # /clock ticks with every state: it is what drives the nodes on sim time
+    odom_stamps = [o.stamp_ns for o in live]
+    assert odom_stamps == stamps  # the odometry node stamps odom with the sim time of its input
     imu = ImuMsg.decode(a[names.IMU][0])
     assert imu.frame_id == "base_link" and imu.linear_acceleration_covariance[0] == -1.0
     assert live[0].frame_id == "odom" and live[0].child_frame_id == "base_link"

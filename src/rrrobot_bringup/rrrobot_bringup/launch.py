@@ -132,7 +132,8 @@ class Monitor:
         }
         self.recorder = None
         if bag is not None:
-            self.recorder = Recorder(self.node, bag, STACK_TOPICS, namespace, on_message=self.handle)
+            self.recorder = Recorder(self.node, bag, STACK_TOPICS, namespace, on_message=self.handle,
+                                     announce=False)
         else:
             for topic in (names.JOINT_STATES, names.GAIT_REFERENCE, names.JOINT_COMMANDS, names.ODOM,
                           names.DIAGNOSTICS):

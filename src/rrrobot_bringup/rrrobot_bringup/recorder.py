@@ -66,8 +66,10 @@ class Recorder:
     """
 
     def __init__(self, node: Node, bag: BagWriter, topics: Iterable[str], namespace: str = "",
-                 on_message: Callable[[str, bytes], None] | None = None) -> None:
+                 on_message: Callable[[str, bytes], None] | None = None, *,
+                 announce: bool = True) -> None:
         self.node = node
+        self._announce = announce
         self.bag = bag
         self.received: dict[str, int] = {}
         self._on_message = on_message
@@ -88,7 +90,8 @@ class Recorder:
         self.node.create_subscription(message_class(type_name), topic,
                                       functools.partial(self._write, topic, type_name),
                                       qos_profile(qos), raw=True)
-        self.node.get_logger().info(f"recording {topic} [{type_name}]")
+        if self._announce:
+            self.node.get_logger().info(f"recording {topic} [{type_name}]")
 
     def discover(self) -> None:
         """Subscribe to pending topics that have appeared in the graph."""
