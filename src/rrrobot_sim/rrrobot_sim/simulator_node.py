@@ -151,11 +151,12 @@ class SimulatorNode(Node):
     def _publish_state(self) -> None:
         s = self.sim.state
         t = s.time_ns
-        if self.params.values["publish_clock"]:
-            self._clock_pub.publish(ClockMsg(t).encode())
+        # joint_states first: it is what the controller answers, the lockstep critical path.
         self._state_pub.publish(conversions.joint_state(
             t, self.sim.model.name, s.legs, s.leg_rates, s.effort, s.roll, s.yaw, s.roll_rate,
             s.yaw_rate).encode())
+        if self.params.values["publish_clock"]:
+            self._clock_pub.publish(ClockMsg(t).encode())
         self._imu_pub.publish(conversions.imu(t, s.roll, s.yaw, s.angular_velocity).encode())
         self._last_publish_wall = time.monotonic()
 
