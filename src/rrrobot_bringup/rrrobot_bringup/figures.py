@@ -65,10 +65,7 @@ def _legs_figure(result: RunResult, path: Path, title: str, seconds: float) -> P
     ax.plot(result.time[keep], result.legs[keep, 1], "--", label=r"$\phi_2$ (leg 2)")
     ax.set(xlabel="time [s]", ylabel="leg angle [rad]", title=title)
     ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _attitude_pair(results: dict[str, RunResult], path: Path, title: str) -> Path:
@@ -86,10 +83,7 @@ def _attitude_pair(results: dict[str, RunResult], path: Path, title: str) -> Pat
         ax.plot([0.0], [0.0], "go")
         ax.set(xlabel="roll [mrad]", ylabel="yaw [mrad]")
     fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _inertia_figure(path: Path) -> Path:
@@ -108,10 +102,7 @@ def _inertia_figure(path: Path) -> Path:
         fig.colorbar(image, ax=ax, label=r"kg m$^2$")
         ax.set(xlabel=r"$\phi_1$ [rad]", ylabel=r"$\phi_2$ [rad]", title=f"{name} (roll = 0)")
     fig.suptitle("Fig. 12: inertias vary with leg configuration")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _gait3_figure(result: RunResult, path: Path) -> Path:
@@ -122,10 +113,7 @@ def _gait3_figure(result: RunResult, path: Path) -> Path:
     axes[1].plot(result.roll * 1e3, result.yaw * 1e3, lw=0.5)
     axes[1].set(xlabel="roll [mrad]", ylabel="yaw [mrad]", title="(b) roll-yaw space")
     fig.suptitle("Fig. 17: Gait 3 over eighty cycles (roll and yaw damping 1 N m s/rad)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def _yaw_bracket_figure(result: RunResult, path: Path) -> Path:
@@ -137,10 +125,7 @@ def _yaw_bracket_figure(result: RunResult, path: Path) -> Path:
     axes[0].legend()
     axes[1].plot(result.time[keep], result.yaw[keep] * 1e3)
     axes[1].set(xlabel="time [s]", ylabel="yaw [mrad]")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path)
 
 
 def make_figures(out: Path, progress: Callable[[float, float], None] | None = None) -> list[Path]:
@@ -167,8 +152,6 @@ def make_figures(out: Path, progress: Callable[[float, float], None] | None = No
                        out / "fig16_gait2_attitude.png", "Fig. 16: Gait 2 and 2' over ten cycles"),
         _gait3_figure(runs[("gait3", "roll_yaw")], out / "fig17_gait3.png"),
     ]
-    from rrrobot_bringup.plots import plot_run
-
     written.append(plot_run(runs[("translate", "roll_yaw")], out / "fig5_translate.png",
                             "Fig. 5 / Table 1: the translate sequence"))
     rows: list[dict[str, str | int | float]] = []

@@ -41,6 +41,11 @@ def plot_run(result: RunResult, path: Path, title: str | None = None) -> Path:
     ax.ticklabel_format(useOffset=False)
     cfg = result.config
     fig.suptitle(title or f"{cfg.gait['gait']} on the {cfg.simulator['model']} model")
+    return save_figure(fig, path)
+
+
+def save_figure(fig: plt.Figure, path: Path) -> Path:
+    """Lay out, write as PNG and free a figure."""
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
