@@ -20,6 +20,7 @@ import numpy as np
 
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult, default_duration, run_offline
+from rrrobot_bringup.plots import plot_run, save_figure
 from rrrobot_gaits.gaits import make_gait
 from rrrobot_sim.models import Model
 from rrrobot_sim.prescribed import integrate_prescribed_shape
