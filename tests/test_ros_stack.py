@@ -227,3 +227,36 @@ def test_launch_in_a_namespace(ros_env: dict[str, str], tmp_path: Path) -> None:
     topics = BagReader(tmp_path / "ns.mcap").info.topics
     assert topics["/robot2/joint_states"].count == topics["/robot2/joint_commands"].count >= 201
     assert topics["/clock"].count >= 201  # the clock stays global
+
+
+def test_launch_ctrl_c_stops_everything_cleanly(ros_env: dict[str, str], tmp_path: Path) -> None:
+    import signal
+    import time
+
+    logs = tmp_path / "logs"
+    process = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "launch", "--gait", "gait3",
+                                "--log-dir", str(logs), "-q"], cwd=tmp_path, env=ros_env,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (logs / "simulator.log").exists():
+        time.sleep(0.2)
+    time.sleep(4.0)  # connected and running
+    process.send_signal(signal.SIGINT)
+    out, err = process.communicate(timeout=60)
+    assert process.returncode == 0, out + err
+    assert "stopped: interrupted" in out and "net_roll_rad" in out
+    assert "Traceback" not in out + err
+    for log in logs.iterdir():
+        assert "Traceback" not in log.read_text(), log.name
+    # Every node process had its params file in the launcher's rrrobot-launch-* directory.
+    leftovers = subprocess.run(["pgrep", "-f", "--params-file .*rrrobot-launch-"], capture_output=True,
+                               text=True, check=False)
+    assert leftovers.stdout.strip() == "", "node processes left running"
+
+
+def test_launch_realtime_reports_its_loop(ros_env: dict[str, str], tmp_path: Path) -> None:
+    out = run_cli(ros_env, tmp_path, "launch", "--realtime", "--gait", "gait1", "--duration", "2", "-q")
+    assert out.returncode == 0, out.stdout + out.stderr
+    for key in ("period_jitter_p99_ms", "watchdog_trips", "dropped_commands"):
+        assert key in out.stdout
+    assert "watchdog_trips           0" in out.stdout
