@@ -249,7 +249,7 @@ def test_launch_ctrl_c_stops_everything_cleanly(ros_env: dict[str, str], tmp_pat
     for log in logs.iterdir():
         assert "Traceback" not in log.read_text(), log.name
     # Every node process had its params file in the launcher's rrrobot-launch-* directory.
-    leftovers = subprocess.run(["pgrep", "-f", "--params-file .*rrrobot-launch-"], capture_output=True,
+    leftovers = subprocess.run(["pgrep", "-f", "params-file .*rrrobot-launch-"], capture_output=True,
                                text=True, check=False)
     assert leftovers.stdout.strip() == "", "node processes left running"
 
