@@ -89,3 +89,9 @@ def test_figures(tmp_path: Path) -> None:
         assert name in produced
     table = (tmp_path / "figs" / "results.md").read_text()
     assert "gait2_prime" in table and "gait3" in table
+
+
+def test_record_refuses_bad_topic_names(tmp_path: Path) -> None:
+    out = rrrobot("record", "-o", "x.mcap", "bad topic!", cwd=tmp_path)
+    assert out.returncode == 2 and "Invalid topic name" in out.stderr
+    assert not (tmp_path / "x.mcap").exists()

@@ -153,11 +153,23 @@ def cmd_launch(args: argparse.Namespace) -> int:
 
 
 def cmd_record(args: argparse.Namespace) -> int:
+    from rclpy.exceptions import InvalidNamespaceException, InvalidTopicNameException
+    from rclpy.validate_full_topic_name import validate_full_topic_name
+    from rclpy.validate_namespace import validate_namespace
+
     from rrrobot_bringup import version_info
     from rrrobot_bringup.recorder import record
+    from rrrobot_msgs_py import names
 
-    Path(args.output).parent.mkdir(parents=True, exist_ok=True)
     namespace = f"/{args.namespace.strip('/')}" if args.namespace.strip("/") else ""
+    try:
+        if namespace:
+            validate_namespace(namespace)
+        for topic in args.topics:
+            validate_full_topic_name(names.resolve(topic, namespace))
+    except (InvalidTopicNameException, InvalidNamespaceException) as exc:
+        raise UsageError(str(exc).splitlines()[0]) from exc
+    Path(args.output).parent.mkdir(parents=True, exist_ok=True)
     counts = record(args.output, args.topics, namespace=namespace, compression=args.compression,
                     run_metadata={"command": "record", **version_info()}, duration=args.duration)
     print(f"rrrobot record: {sum(counts.values())} messages written to {args.output}")
@@ -309,13 +321,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _is_user_error(exc: Exception) -> bool:
+    from rrrobot_bringup.launch import LaunchError
     from rrrobot_gaits.gaits import GaitError
     from rrrobot_msgs_py.bag import BagError
     from rrrobot_msgs_py.parameters import ParameterValueError
     from rrrobot_sim.parameters import ParameterError
 
     return isinstance(exc, UsageError | GaitError | BagError | ParameterValueError | ParameterError
-                      | OSError)
+                      | LaunchError | OSError)
 
 
 if __name__ == "__main__":

@@ -36,6 +36,11 @@ from rrrobot_msgs_py.messages import (
     OdometryMsg,
 )
 
+
+class LaunchError(RuntimeError):
+    """The stack could not be brought up (a node did not connect, a service did not appear)."""
+
+
 NODES = {
     "simulator": "rrrobot_sim.simulator_node",
     "gait_controller": "rrrobot_gaits.gait_node",
@@ -286,7 +291,7 @@ def _start_when_connected(node: Any, executor: Any, namespace: str, recording: b
         if any(p.poll() is not None for p in processes.values()):
             return  # the caller reports the dead node
         if time.monotonic() > deadline:
-            raise RuntimeError(f"the stack did not connect within {CONNECT_TIMEOUT:.0f} s: "
+            raise LaunchError(f"the stack did not connect within {CONNECT_TIMEOUT:.0f} s: "
                                f"missing {', '.join(missing)}")
     _spin_for(executor, MATCH_SETTLE)
     set_paused(node, executor, namespace, False, stop)
@@ -306,7 +311,7 @@ def set_paused(node: Any, executor: Any, namespace: str, paused: bool, stop: Any
     deadline = time.monotonic() + CONNECT_TIMEOUT
     while not client.service_is_ready() and not stop.requested:
         if time.monotonic() > deadline:
-            raise RuntimeError("the simulator's pause service did not appear")
+            raise LaunchError("the simulator's pause service did not appear")
         executor.spin_once(timeout_sec=0.05)
     future = client.call_async(SetBool.Request(data=paused))
     while not future.done() and not stop.requested and time.monotonic() < deadline:
