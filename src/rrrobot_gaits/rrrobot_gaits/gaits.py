@@ -46,8 +46,16 @@ def _check_cycles(cycles: int) -> int:
 
 
 def cubic_move(start: float, end: float, u: float, duration: float) -> tuple[float, float, float]:
-    """Cubic rest-to-rest move at normalized time u in [0, 1] lasting ``duration`` s."""
-    u = min(max(u, 0.0), 1.0)
+    """Cubic rest-to-rest move at normalized time u in [0, 1] lasting ``duration`` s.
+
+    Outside [0, 1] the legs rest at the start or end: no rate, no acceleration. At the ends
+    themselves the acceleration is the one-sided value of the move, so a controller sampling
+    the first instant of a move already feeds its acceleration forward.
+    """
+    if u < 0.0:
+        return (start, 0.0, 0.0)
+    if u > 1.0:
+        return (end, 0.0, 0.0)
     delta = end - start
     return (
         start + delta * (3.0 * u * u - 2.0 * u**3),

@@ -155,3 +155,11 @@ def test_finished_after_cycles() -> None:
     controller.command(0.0, (0.0, 0.0), (0.0, 0.0))
     assert not controller.finished(7.9)
     assert controller.finished(8.0)
+
+
+def test_cubic_move_rests_outside_its_interval() -> None:
+    from rrrobot_gaits.gaits import cubic_move
+
+    assert cubic_move(0.0, 1.0, -0.5, 2.0) == (0.0, 0.0, 0.0)
+    assert cubic_move(0.0, 1.0, 1.5, 2.0) == (1.0, 0.0, 0.0)
+    assert cubic_move(0.0, 1.0, 0.0, 2.0)[2] == pytest.approx(6.0 / 4.0)  # the move's own start
