@@ -140,8 +140,8 @@ class Monitor:
             self.recorder = Recorder(self.node, bag, STACK_TOPICS, namespace, on_message=self.handle,
                                      announce=False)
         else:
-            for topic in (names.JOINT_STATES, names.GAIT_REFERENCE, names.JOINT_COMMANDS, names.ODOM,
-                          names.DIAGNOSTICS):
+            # Only what the summary needs: every extra stream costs the lockstep loop CPU.
+            for topic in (names.JOINT_STATES, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS):
                 resolved = names.resolve(topic, namespace)
                 self.node.create_subscription(msg_type(topic), resolved,
                                               functools.partial(self.handle, resolved),
@@ -273,10 +273,11 @@ def _start_when_connected(node: Any, executor: Any, namespace: str, recording: b
                           processes: dict[str, subprocess.Popen[bytes]], stop: Any) -> None:
     """Wait until every node's publishers and subscriptions are in the graph, then unpause."""
     r = functools.partial(names.resolve, namespace=namespace)
-    # The nodes' own subscriptions, plus the monitor's (it hears /imu only when recording).
+    # The nodes' own subscriptions, plus the monitor's (/imu and /joint_commands only when
+    # recording).
     needed_subscribers = {r(names.JOINT_STATES): 2, r(names.IMU): 1 + int(recording),
-                          r(names.JOINT_COMMANDS): 2, names.CLOCK: 3, r(names.GAIT_REFERENCE): 1,
-                          r(names.ODOM): 1}
+                          r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 3,
+                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1}
     deadline = time.monotonic() + CONNECT_TIMEOUT
