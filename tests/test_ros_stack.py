@@ -229,18 +229,17 @@ def test_launch_in_a_namespace(ros_env: dict[str, str], tmp_path: Path) -> None:
     assert topics["/clock"].count >= 201  # the clock stays global
 
 
-def test_launch_ctrl_c_stops_everything_cleanly(ros_env: dict[str, str], tmp_path: Path) -> None:
+def test_launch_ctrl_c_stops_everything_cleanly(ros_env: dict[str, str], tmp_path: Path,
+                                                client: Client) -> None:
     import signal
-    import time
 
     logs = tmp_path / "logs"
+    states: list[JointStateMsg] = []
+    subscribe(client, names.JOINT_STATES, JointStateMsg.decode, states)
     process = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "launch", "--gait", "gait3",
                                 "--log-dir", str(logs), "-q"], cwd=tmp_path, env=ros_env,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline and not (logs / "simulator.log").exists():
-        time.sleep(0.2)
-    time.sleep(4.0)  # connected and running
+    client.spin_until(lambda: states and states[-1].stamp_ns > 1_000_000_000, timeout=60)  # running
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
     assert process.returncode == 0, out + err

@@ -16,6 +16,7 @@ from rrrobot_msgs_py.parameters import ODOMETRY
 from rrrobot_msgs_py.ros import (
     Diagnostics,
     ParameterBinder,
+    RawPublisher,
     msg_type,
     sim_time_override,
     spin_node,
@@ -31,7 +32,7 @@ class OdometryNode(Node):
         self.params = ParameterBinder(self, ODOMETRY, self._on_parameters)
         self.odometry = UnicycleOdometry(radius=self.params.values["radius"])
         self.diagnostics = Diagnostics(self, "rrrobot_estimator")
-        self._odom_pub = self.create_publisher(msg_type(names.ODOM), names.ODOM, topic_qos(names.ODOM))
+        self._odom_pub = RawPublisher(self, names.ODOM, diagnostics=self.diagnostics)
         self.create_subscription(msg_type(names.IMU), names.IMU, self._on_imu, topic_qos(names.IMU), raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self._last_publish_ns: int | None = None

@@ -26,6 +26,7 @@ from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 from rrrobot_msgs_py.ros import (
     Diagnostics,
     ParameterBinder,
+    RawPublisher,
     msg_type,
     sim_time_override,
     spin_node,
@@ -44,10 +45,8 @@ class GaitControllerNode(Node):
         v = self.params.values
         self.controller = GaitController.from_values(v)
         self.diagnostics = Diagnostics(self, "rrrobot_gaits")
-        self._command_pub = self.create_publisher(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
-                                                  topic_qos(names.JOINT_COMMANDS))
-        self._reference_pub = self.create_publisher(msg_type(names.GAIT_REFERENCE), names.GAIT_REFERENCE,
-                                                    topic_qos(names.GAIT_REFERENCE))
+        self._command_pub = RawPublisher(self, names.JOINT_COMMANDS, diagnostics=self.diagnostics)
+        self._reference_pub = RawPublisher(self, names.GAIT_REFERENCE, diagnostics=self.diagnostics)
         self.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES, self._on_state,
                                  topic_qos(names.JOINT_STATES), raw=True)
         self.create_subscription(msg_type(names.GAIT), names.GAIT, self._on_gait_topic,

@@ -21,7 +21,14 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
-from rrrobot_msgs_py.ros import StopRequest, make_executor, msg_type, sim_time_override, topic_qos
+from rrrobot_msgs_py.ros import (
+    RawPublisher,
+    StopRequest,
+    make_executor,
+    msg_type,
+    sim_time_override,
+    topic_qos,
+)
 
 GAIT_KEYS = {"1": "yaw_bracket", "2": "gait1", "3": "gait1_prime", "4": "gait2", "5": "gait2_prime",
              "6": "gait3", "7": "translate", "h": "hold", " ": "hold", "m": "manual"}
@@ -41,9 +48,8 @@ class TeleopNode(Node):
     def __init__(self, out: TextIO) -> None:
         super().__init__("teleop_keyboard", parameter_overrides=sim_time_override())
         self.out = out
-        self._gait_pub = self.create_publisher(msg_type(names.GAIT), names.GAIT, topic_qos(names.GAIT))
-        self._targets_pub = self.create_publisher(msg_type(names.LEG_TARGETS), names.LEG_TARGETS,
-                                                  topic_qos(names.LEG_TARGETS))
+        self._gait_pub = RawPublisher(self, names.GAIT)
+        self._targets_pub = RawPublisher(self, names.LEG_TARGETS)
         self.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES, self._on_state,
                                  topic_qos(names.JOINT_STATES), raw=True)
         self._params = AsyncParameterClient(self, "gait_controller")

@@ -39,11 +39,26 @@ class QosSpec:
 
 
 # Keep all: a reliable writer then holds every sample until each reader has it, so a recorder
-# that falls behind slows the lockstep loop down instead of losing messages.
+# that falls behind slows the lockstep loop down instead of losing messages. Only the lockstep
+# simulator publishes that way (see publisher_spec): a writer that waits for a stalled reader
+# would stall a wall-clock loop, so everyone else keeps a deep last-N history instead.
 STATE = QosSpec(history="keep_all", depth=1000)
 COMMAND = QosSpec(history="keep_all", depth=1000)
 LATCHED = QosSpec(durability="transient_local", depth=1)
 CLOCK = QosSpec(history="keep_all", depth=1000)
+
+NON_BLOCKING_DEPTH = 10_000
+"""History of writers that must never wait: deeper than a lockstep writer's resource limit
+(5000 samples in Fast DDS), so a reader that keeps up with the simulator loses nothing."""
+
+
+def publisher_spec(topic: str, *, may_block: bool = False) -> QosSpec:
+    """The QoS a node publishes ``topic`` with (compatible with TOPIC_QOS readers either way)."""
+    spec = TOPIC_QOS[topic]
+    if spec.history == "keep_all" and not may_block:
+        return QosSpec(spec.reliability, spec.durability, NON_BLOCKING_DEPTH, "keep_last")
+    return spec
+
 
 TOPIC_QOS = {
     names.CLOCK: CLOCK,

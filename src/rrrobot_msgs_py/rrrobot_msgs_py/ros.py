@@ -25,6 +25,7 @@ from rcl_interfaces.msg import (
     SetParametersResult,
 )
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -33,7 +34,7 @@ from rclpy.signals import SignalHandlerOptions
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.messages import DiagnosticArrayMsg, DiagnosticStatusMsg
 from rrrobot_msgs_py.parameters import ParameterSpec, ParameterValueError
-from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
+from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec, publisher_spec
 
 
 def qos_profile(spec: QosSpec) -> QoSProfile:
@@ -48,7 +49,43 @@ def qos_profile(spec: QosSpec) -> QoSProfile:
 
 
 def topic_qos(topic: str) -> QoSProfile:
+    """The profile to subscribe to ``topic`` with."""
     return qos_profile(TOPIC_QOS[topic])
+
+
+RCLError: type[Exception] = rclpy_implementation.RCLError
+"""What rclpy raises when rcl fails, e.g. a publish that a full history refused."""
+
+
+class RawPublisher:
+    """Publishes CDR bytes; a failed publish (a reader that stopped taking samples, a
+    shutting-down context) is reported on /diagnostics and the node goes on."""
+
+    def __init__(self, node: Node, topic: str, *, may_block: bool = False,
+                 diagnostics: Diagnostics | None = None) -> None:
+        self._node = node
+        self._topic = topic
+        self._diagnostics = diagnostics
+        self._publisher = node.create_publisher(msg_type(topic), topic,
+                                                qos_profile(publisher_spec(topic, may_block=may_block)))
+        self.failures = 0
+
+    def publish(self, data: bytes, stamp_ns: int = 0) -> bool:
+        try:
+            self._publisher.publish(data)
+        except RCLError as exc:
+            self.failures += 1
+            message = f"publishing {self._topic} failed ({str(exc).splitlines()[0]})"
+            if self._diagnostics is not None:
+                self._diagnostics.report(DiagnosticStatusMsg.ERROR, f"publish {self._topic}", message,
+                                         stamp_ns, {"failures": self.failures})
+            else:
+                self._node.get_logger().error(message, throttle_duration_sec=1.0)
+            return False
+        return True
+
+    def get_subscription_count(self) -> int:
+        return int(self._publisher.get_subscription_count())
 
 
 def message_class(type_name: str) -> type:
@@ -142,8 +179,7 @@ class Diagnostics:
         self._component = component
         self._min_interval = min_interval
         self._last: dict[str, float] = {}
-        self._publisher = node.create_publisher(msg_type(names.DIAGNOSTICS), names.DIAGNOSTICS,
-                                                topic_qos(names.DIAGNOSTICS))
+        self._publisher = RawPublisher(node, names.DIAGNOSTICS)
         self.counts: dict[str, int] = {}
 
     def report(self, level: int, key: str, message: str, stamp_ns: int,

@@ -33,7 +33,14 @@ from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.messages import ClockMsg, DiagnosticStatusMsg, JointStateMsg
 from rrrobot_msgs_py.parameters import SIMULATOR
-from rrrobot_msgs_py.ros import Diagnostics, ParameterBinder, msg_type, spin_node, topic_qos
+from rrrobot_msgs_py.ros import (
+    Diagnostics,
+    ParameterBinder,
+    RawPublisher,
+    msg_type,
+    spin_node,
+    topic_qos,
+)
 from rrrobot_sim.models import Model
 from rrrobot_sim.parameters import RobotParameters
 from rrrobot_sim.simulation import NANOSECONDS, CommandError, DivergenceError, Simulation
@@ -97,10 +104,12 @@ class SimulatorNode(Node):
         legs = v["initial_leg_angles"] or [0.0, 0.0]
         self.sim = Simulation.from_values(v, (legs[0], legs[1]))
         self.diagnostics = Diagnostics(self, "rrrobot_sim")
-        self._clock_pub = self.create_publisher(msg_type(names.CLOCK), names.CLOCK, topic_qos(names.CLOCK))
-        self._state_pub = self.create_publisher(msg_type(names.JOINT_STATES), names.JOINT_STATES,
-                                                topic_qos(names.JOINT_STATES))
-        self._imu_pub = self.create_publisher(msg_type(names.IMU), names.IMU, topic_qos(names.IMU))
+        # Lockstep may wait for a slow reader (that is what makes recording lossless); a
+        # wall-clock loop must not, so realtime publishes with a deep last-N history.
+        lockstep = bool(v["lockstep"])
+        self._clock_pub, self._state_pub, self._imu_pub = (
+            RawPublisher(self, topic, may_block=lockstep, diagnostics=self.diagnostics)
+            for topic in (names.CLOCK, names.JOINT_STATES, names.IMU))
         self.create_subscription(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS, self._on_command,
                                  topic_qos(names.JOINT_COMMANDS), raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -154,10 +163,10 @@ class SimulatorNode(Node):
         # joint_states first: it is what the controller answers, the lockstep critical path.
         self._state_pub.publish(conversions.joint_state(
             t, self.sim.model.name, s.legs, s.leg_rates, s.effort, s.roll, s.yaw, s.roll_rate,
-            s.yaw_rate).encode())
+            s.yaw_rate).encode(), t)
         if self.params.values["publish_clock"]:
-            self._clock_pub.publish(ClockMsg(t).encode())
-        self._imu_pub.publish(conversions.imu(t, s.roll, s.yaw, s.angular_velocity).encode())
+            self._clock_pub.publish(ClockMsg(t).encode(), t)
+        self._imu_pub.publish(conversions.imu(t, s.roll, s.yaw, s.angular_velocity).encode(), t)
         self._last_publish_wall = time.monotonic()
 
     def _step(self, torques: tuple[float, float]) -> None:
