@@ -47,9 +47,11 @@ COMMAND = QosSpec(history="keep_all", depth=1000)
 LATCHED = QosSpec(durability="transient_local", depth=1)
 CLOCK = QosSpec(history="keep_all", depth=1000)
 
-NON_BLOCKING_DEPTH = 10_000
-"""History of writers that must never wait: deeper than a lockstep writer's resource limit
-(5000 samples in Fast DDS), so a reader that keeps up with the simulator loses nothing."""
+NON_BLOCKING_DEPTH = 1000
+"""History of writers that must never wait: 5 s of samples at 200 Hz. A reader that keeps pace
+with the lockstep simulator (which waits for it) loses nothing; a reader further behind than
+this loses the oldest samples instead of stalling the writer. Deeper histories were measured
+to cost the realtime loop jitter."""
 
 
 def publisher_spec(topic: str, *, may_block: bool = False) -> QosSpec:
