@@ -29,6 +29,7 @@ from rrrobot_bringup.offline import RunResult
 from rrrobot_bringup.recorder import FLUSH_PERIOD
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagWriter
+from rrrobot_msgs_py.conversions import legs_of
 from rrrobot_msgs_py.messages import (
     DiagnosticArrayMsg,
     DiagnosticStatusMsg,
@@ -155,9 +156,8 @@ class Monitor:
     def _on_state(self, raw: bytes) -> None:
         data = self.data
         msg = JointStateMsg.decode(raw)
-        pos, vel = msg.by_name("position"), msg.by_name("velocity")
-        leg1, leg2 = names.LEG_JOINTS
-        data.states[msg.stamp_ns] = (pos[leg1], pos[leg2], vel[leg1], vel[leg2],
+        pos = msg.by_name("position")
+        data.states[msg.stamp_ns] = (*legs_of(msg, "position"), *legs_of(msg, "velocity"),
                                      pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0))
         data.arrival.setdefault(msg.stamp_ns, time.perf_counter())
         data.latest_ns = max(data.latest_ns, msg.stamp_ns)
@@ -168,9 +168,7 @@ class Monitor:
 
     def _on_command(self, raw: bytes) -> None:
         msg = JointStateMsg.decode(raw)
-        effort = msg.by_name("effort")
-        self.data.torques[msg.stamp_ns] = (effort.get(names.LEG_JOINTS[0], 0.0),
-                                           effort.get(names.LEG_JOINTS[1], 0.0))
+        self.data.torques[msg.stamp_ns] = legs_of(msg, "effort")
 
     def _on_diagnostics(self, raw: bytes) -> None:
         for status in DiagnosticArrayMsg.decode(raw).status:

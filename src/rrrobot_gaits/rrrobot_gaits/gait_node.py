@@ -64,9 +64,9 @@ class GaitControllerNode(Node):
         """Time of the latest state (s) and the legs' pose then."""
         if self._last_state is None:
             return self.get_clock().now().nanoseconds / NANOSECONDS, (0.0, 0.0)
-        pos = self._last_state.by_name("position")
+        # Only states with both legs are kept, so this cannot miss.
         return (self._last_state.stamp_ns / NANOSECONDS,
-                (pos.get(names.LEG_JOINTS[0], 0.0), pos.get(names.LEG_JOINTS[1], 0.0)))
+                conversions.legs_of(self._last_state, "position"))
 
     def _reject(self, key: str, message: str) -> None:
         stamp = self._last_state.stamp_ns if self._last_state else 0
@@ -80,10 +80,9 @@ class GaitControllerNode(Node):
         except CdrError as exc:
             self._reject("rejected joint_states", str(exc))
             return
-        pos, vel = msg.by_name("position"), msg.by_name("velocity")
         try:
-            legs = (pos[names.LEG_JOINTS[0]], pos[names.LEG_JOINTS[1]])
-            rates = (vel[names.LEG_JOINTS[0]], vel[names.LEG_JOINTS[1]])
+            legs = conversions.legs_of(msg, "position")
+            rates = conversions.legs_of(msg, "velocity")
         except KeyError:
             self._reject("rejected joint_states", f"joint_states lacks {list(names.LEG_JOINTS)}")
             return
@@ -125,8 +124,7 @@ class GaitControllerNode(Node):
     def _on_targets(self, data: bytes) -> None:
         try:
             msg = JointStateMsg.decode(data)
-            by_name = msg.by_name("position")
-            targets = (by_name[names.LEG_JOINTS[0]], by_name[names.LEG_JOINTS[1]])
+            targets = conversions.legs_of(msg, "position")
             t, _ = self._now()
             self.controller.set_leg_targets(targets, t)
         except KeyError:

@@ -7,6 +7,7 @@ controller). On exit the robot is left holding its pose.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import select
@@ -20,6 +21,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
 from rrrobot_msgs_py import names
+from rrrobot_msgs_py.conversions import legs_of
 from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
 from rrrobot_msgs_py.ros import (
     RawPublisher,
@@ -60,10 +62,9 @@ class TeleopNode(Node):
         self.frequency = 5.0
 
     def _on_state(self, raw: bytes) -> None:
-        msg = JointStateMsg.decode(raw)
-        pos = msg.by_name("position")
-        if names.LEG_JOINTS[0] in pos and names.LEG_JOINTS[1] in pos:
-            self.legs = (pos[names.LEG_JOINTS[0]], pos[names.LEG_JOINTS[1]])
+        # A state without the legs says nothing about where they are: keep the last pose.
+        with contextlib.suppress(KeyError):
+            self.legs = legs_of(JointStateMsg.decode(raw), "position")
 
     def say(self, text: str) -> None:
         self.out.write(text.replace("\n", "\r\n") + "\r\n")

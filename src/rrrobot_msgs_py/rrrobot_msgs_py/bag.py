@@ -19,7 +19,7 @@ import os
 import struct
 from collections import Counter
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
 
@@ -218,7 +218,6 @@ class BagInfo:
     metadata: dict[str, dict[str, str]]
     truncated: bool = False
     problem: str = ""
-    schemas: dict[str, str] = field(default_factory=dict)
 
     @property
     def duration_ns(self) -> int:
@@ -309,7 +308,6 @@ class BagReader:
             start_ns=min(times, default=0), end_ns=max(times, default=0),
             message_count=len(self._messages), topics=topics, compression=compression,
             metadata=metadata, truncated=truncated, problem=problem,
-            schemas={s.name: s.data.decode() for s in schemas.values()},
         )
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[BagMessage]:

@@ -10,7 +10,7 @@ import math
 from collections.abc import Sequence
 
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.messages import NAN_COVARIANCE_UNKNOWN, ImuMsg, JointStateMsg, OdometryMsg
+from rrrobot_msgs_py.messages import UNKNOWN_COVARIANCE, ImuMsg, JointStateMsg, OdometryMsg
 
 SIMULATED_SENSOR_VARIANCE = 1e-12
 """Variance reported for exact simulated measurements: tiny, but not 0 (0 means unknown)."""
@@ -34,6 +34,21 @@ def roll_yaw_from_quaternion(q: Sequence[float]) -> tuple[float, float]:
 def _diagonal(values: Sequence[float]) -> tuple[float, ...]:
     n = len(values)
     return tuple(values[i] if i == j else 0.0 for i in range(n) for j in range(n))
+
+
+def legs_of(msg: JointStateMsg, field: str) -> tuple[float, float]:
+    """(leg 1, leg 2) entries of ``field`` (position, velocity, effort), matched by joint name.
+
+    Raises
+    ------
+    KeyError
+        If either leg joint has no entry; the message names what is missing.
+    """
+    values = msg.by_name(field)
+    missing = [joint for joint in names.LEG_JOINTS if joint not in values]
+    if missing:
+        raise KeyError(f"{field} lacks {missing}")
+    return (values[names.LEG_JOINTS[0]], values[names.LEG_JOINTS[1]])
 
 
 def joint_state(
@@ -69,7 +84,7 @@ def imu(stamp_ns: int, roll: float, yaw: float, angular_velocity: Sequence[float
         stamp_ns=stamp_ns, frame_id=frame_id, orientation=quaternion(roll, yaw),
         angular_velocity=(angular_velocity[0], angular_velocity[1], angular_velocity[2]),
         orientation_covariance=cov, angular_velocity_covariance=cov,
-        linear_acceleration=(0.0, 0.0, 0.0), linear_acceleration_covariance=NAN_COVARIANCE_UNKNOWN,
+        linear_acceleration=(0.0, 0.0, 0.0), linear_acceleration_covariance=UNKNOWN_COVARIANCE,
     )
 
 

@@ -12,7 +12,7 @@ from typing import ClassVar, Protocol, TypeVar
 
 from rrrobot_msgs_py.cdr import CdrError, CdrReader, CdrWriter
 
-NAN_COVARIANCE_UNKNOWN = (-1.0,) + (0.0,) * 8
+UNKNOWN_COVARIANCE = (-1.0,) + (0.0,) * 8
 """sensor_msgs/Imu convention: covariance[0] = -1 marks the quantity as not provided."""
 
 
@@ -73,7 +73,7 @@ class ImuMsg:
     orientation_covariance: tuple[float, ...] = (0.0,) * 9
     angular_velocity_covariance: tuple[float, ...] = (0.0,) * 9
     linear_acceleration: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    linear_acceleration_covariance: tuple[float, ...] = NAN_COVARIANCE_UNKNOWN
+    linear_acceleration_covariance: tuple[float, ...] = UNKNOWN_COVARIANCE
 
     def encode(self) -> bytes:
         w = CdrWriter()

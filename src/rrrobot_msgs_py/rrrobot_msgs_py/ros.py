@@ -84,8 +84,6 @@ class RawPublisher:
             return False
         return True
 
-    def get_subscription_count(self) -> int:
-        return int(self._publisher.get_subscription_count())
 
 
 def message_class(type_name: str) -> type:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
 
@@ -60,6 +60,3 @@ class RobotParameters:
     def from_values(cls, values: Mapping[str, Any]) -> RobotParameters:
         """From the simulator's ROS parameters (``body_mass``, ..., ``yaw_damping``)."""
         return cls(**{f.name: float(values[f.name]) for f in fields(cls)})
-
-    def as_dict(self) -> dict[str, float]:
-        return {key: float(value) for key, value in asdict(self).items()}

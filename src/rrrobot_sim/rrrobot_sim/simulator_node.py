@@ -204,10 +204,11 @@ class SimulatorNode(Node):
         unknown = set(msg.name) - set(names.LEG_JOINTS)
         if unknown:
             raise CommandError(f"unknown joints {sorted(unknown)}; expected {list(names.LEG_JOINTS)}")
-        by_name = msg.by_name("effort")
-        if set(by_name) != set(names.LEG_JOINTS):
-            raise CommandError(f"command must set both {list(names.LEG_JOINTS)}, got {list(msg.name)}")
-        torques = (by_name[names.LEG_JOINTS[0]], by_name[names.LEG_JOINTS[1]])
+        try:
+            torques = conversions.legs_of(msg, "effort")
+        except KeyError:
+            raise CommandError(f"command must set both {list(names.LEG_JOINTS)}, "
+                               f"got {list(msg.name)}") from None
         return self.sim.limit(torques)
 
     # -- timer: realtime stepping, lockstep resend ---------------------------------------------
