@@ -143,3 +143,20 @@ def client(ros_env: dict[str, str]) -> Iterator[Client]:
     c = Client(int(ros_env["ROS_DOMAIN_ID"]))
     yield c
     c.close()
+
+
+def running(pid: int) -> bool:
+    """True while ``pid`` runs: a zombie has exited (init reaps it in its own time)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"
+
+
+def children(pid: int) -> list[int]:
+    """Direct children of a process the test started: its own, never a machine-wide search."""
+    found: list[int] = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        found += [int(c) for c in (task / "children").read_text().split()]
+    return found

@@ -20,7 +20,7 @@ from rrrobot_msgs_py.messages import (
 )
 from rrrobot_msgs_py.ros import msg_type, topic_qos
 
-from .conftest import Client, Processes
+from .conftest import Client, Processes, children, running
 
 pytestmark = pytest.mark.ros
 
@@ -240,6 +240,8 @@ def test_launch_ctrl_c_stops_everything_cleanly(ros_env: dict[str, str], tmp_pat
                                 "--log-dir", str(logs), "-q"], cwd=tmp_path, env=ros_env,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     client.spin_until(lambda: states and states[-1].stamp_ns > 1_000_000_000, timeout=60)  # running
+    nodes = children(process.pid)
+    assert len(nodes) == 3
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
     assert process.returncode == 0, out + err
@@ -247,10 +249,7 @@ def test_launch_ctrl_c_stops_everything_cleanly(ros_env: dict[str, str], tmp_pat
     assert "Traceback" not in out + err
     for log in logs.iterdir():
         assert "Traceback" not in log.read_text(), log.name
-    # Every node process had its params file in the launcher's rrrobot-launch-* directory.
-    leftovers = subprocess.run(["pgrep", "-f", "params-file .*rrrobot-launch-"], capture_output=True,
-                               text=True, check=False)
-    assert leftovers.stdout.strip() == "", "node processes left running"
+    assert not [pid for pid in nodes if running(pid)], "node processes left running"
 
 
 def test_launch_realtime_reports_its_loop(ros_env: dict[str, str], tmp_path: Path) -> None:

@@ -229,7 +229,28 @@ def emit_rk4(model: str, names: list[str]) -> str:
     def call(stage: int, suffix: str) -> str:
         args = ", ".join([n + suffix for n in names] + [r + suffix for r in rates])
         results = ", ".join(f"a{stage}_{i}" for i in range(len(names)))
-        return f"{indent}{results} = acceleration({args}, tau1, tau2)"
+        return f"{indent}{results} = acceleration({args}, t1, t2)"
+
+    def drive(leg: int, rate: str) -> list[str]:
+        # rrrobot_sim.actuator.LegDrive, inline: the torque-speed band held over the step,
+        # then joint friction. The tests check it against LegDrive's readable methods.
+        t = f"t{leg}"
+        return [
+            f"{indent}upper = torque_limit - slope * {rate}",
+            f"{indent}if upper > torque_limit:",
+            f"{indent}    upper = torque_limit",
+            f"{indent}lower = -torque_limit - slope * {rate}",
+            f"{indent}if lower < -torque_limit:",
+            f"{indent}    lower = -torque_limit",
+            f"{indent}{t} = tau{leg} if tau{leg} > lower else lower",
+            f"{indent}if {t} > upper:",
+            f"{indent}    {t} = upper",
+            f"{indent}delivered{leg} += {t}",
+            f"{indent}if coulomb:",
+            f"{indent}    {t} -= damping * {rate} + coulomb * tanh({rate} / smoothing)",
+            f"{indent}elif damping:",
+            f"{indent}    {t} -= damping * {rate}",
+        ]
 
     def stage(tag: str, factor: str, rate_suffix: str, accel: int) -> list[str]:
         lines = [f"{indent}{n}_{tag} = {n} + {factor} * {r}{rate_suffix}"
@@ -239,13 +260,21 @@ def emit_rk4(model: str, names: list[str]) -> str:
 
     out = [
         f"def {model}_rk4_function(acceleration):",
-        f'    """steps(x, tau1, tau2, h, count): ``count`` RK4 steps of the {model} model."""',
+        f'    """steps(x, tau1, tau2, h, count, drive...): ``count`` RK4 steps of the {model} model',
+        "    with the leg commands (tau1, tau2) delivered by the motors' torque-speed band and less",
+        "    joint friction, both re-evaluated at every step; returns the state and the sums of",
+        '    the delivered motor torques."""',
         "",
-        "    def steps(x, tau1, tau2, h, count):",
+        "    def steps(x, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb, smoothing):",
         f"        {', '.join(names + rates)} = x",
         "        half = 0.5 * h",
         "        sixth = h / 6.0",
+        "        slope = torque_limit / max_speed",
+        "        delivered1 = 0.0",
+        "        delivered2 = 0.0",
         "        for _ in range(count):",
+        *drive(1, rates[-2]),
+        *drive(2, rates[-1]),
         call(1, ""),
         *stage("2", "half", "", 1),
         call(2, "_2"),
@@ -257,7 +286,7 @@ def emit_rk4(model: str, names: list[str]) -> str:
           for n, r in zip(names, rates, strict=True)),
         *(f"{indent}{r} += sixth * (a1_{i} + 2.0 * (a2_{i} + a3_{i}) + a4_{i})"
           for i, r in enumerate(rates)),
-        f"        return ({', '.join(names + rates)})",
+        f"        return ({', '.join(names + rates)}), delivered1, delivered2",
         "",
         "    return steps",
     ]
@@ -270,7 +299,7 @@ def generate() -> str:
         "# change the generator and regenerate; tests/test_generated_dynamics.py checks they agree.",
         "# ruff: noqa",
         "# mypy: ignore-errors",
-        "from math import cos, sin",
+        "from math import cos, sin, tanh",
     ]
     blocks = []
     for model, with_roll in (("yaw", False), ("roll_yaw", True)):

@@ -10,23 +10,25 @@ from dataclasses import dataclass
 from typing import Any
 
 from rrrobot_estimator.unicycle import UnicycleOdometry
+from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits.controller import GaitController
-from rrrobot_gaits.gaits import Gait3Settings, make_gait
+from rrrobot_gaits.gaits import make_gait
 from rrrobot_msgs_py import parameters
+from rrrobot_sim import configure as sim_configure
 from rrrobot_sim.simulation import NANOSECONDS, Simulation
 
 
 def make_simulation(sim: dict[str, Any], initial_legs: tuple[float, float]) -> Simulation:
-    return Simulation.from_values(sim, initial_legs)
+    return sim_configure.simulation(sim, initial_legs)
 
 
 def make_controller(gait: dict[str, Any]) -> GaitController:
-    return GaitController.from_values(gait)
+    return gait_configure.controller(gait)
 
 
 def start_pose(gait: dict[str, Any]) -> tuple[float, float]:
     """Where the selected gait starts (the legs' initial pose unless set explicitly)."""
-    g = make_gait(gait["gait"], cycles=gait["cycles"], gait3=Gait3Settings.from_values(gait))
+    g = make_gait(gait["gait"], cycles=gait["cycles"], gait3=gait_configure.gait3_settings(gait))
     return g.start_pose
 
 

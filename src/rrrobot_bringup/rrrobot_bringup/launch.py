@@ -29,6 +29,7 @@ from rrrobot_bringup.offline import RunResult
 from rrrobot_bringup.recorder import FLUSH_PERIOD
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagWriter
+from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.conversions import legs_of
 from rrrobot_msgs_py.messages import (
     DiagnosticArrayMsg,
@@ -77,9 +78,15 @@ def node_command(node: str, params_file: Path, namespace: str) -> list[str]:
     return command
 
 
+SAMPLE_LIMIT = 200_000
+"""Stamps the monitor keeps per stream (17 min at 200 Hz); past it, every other one is
+dropped and fewer are kept, so a run left going until Ctrl-C holds bounded memory. The
+summary's extremes then come from the decimated samples."""
+
+
 @dataclass
 class Collected:
-    """Samples keyed by stamp (ns), joined into a RunResult at the end."""
+    """Samples keyed by stamp (ns), joined into a RunResult at the end; bounded in size."""
 
     states: dict[int, tuple[float, ...]] = field(default_factory=dict)
     references: dict[int, tuple[float, float]] = field(default_factory=dict)
@@ -89,6 +96,23 @@ class Collected:
     latest_ns: int = 0
     loop: dict[str, str] = field(default_factory=dict)
     warnings: dict[str, str] = field(default_factory=dict)
+    malformed: dict[str, int] = field(default_factory=dict)
+    step_ns: int = 5_000_000
+    stride: int = 1
+
+    def keeps(self, stamp_ns: int) -> bool:
+        """Whether samples at ``stamp_ns`` are kept at the current decimation."""
+        return (stamp_ns // self.step_ns) % self.stride == 0
+
+    def add(self, stream: dict[int, Any], stamp_ns: int, value: Any) -> None:
+        if not self.keeps(stamp_ns):
+            return
+        stream[stamp_ns] = value
+        if len(stream) > SAMPLE_LIMIT:
+            self.stride *= 2
+            for samples in (self.states, self.references, self.torques, self.odom, self.arrival):
+                for stamp in [t for t in samples if not self.keeps(t)]:
+                    del samples[stamp]
 
     def result(self, config: RunConfig, end_ns: int | None = None) -> RunResult | None:
         """Samples up to ``end_ns`` (the requested duration; time runs on briefly after it)."""
@@ -118,15 +142,20 @@ def _forward_fill(values: np.ndarray) -> np.ndarray:
 
 
 class Monitor:
-    """A node in the launcher process that watches the stack on sim time and may record it."""
+    """A node in the launcher process that watches the stack on sim time and may record it.
 
-    def __init__(self, namespace: str, bag: BagWriter | None = None) -> None:
+    It reads what the summary needs with the stack's own decoders; a message that does not
+    decode or lacks a leg is counted and reported once, never fatal.
+    """
+
+    def __init__(self, namespace: str, config: RunConfig, bag: BagWriter | None = None,
+                 end_ns: int | None = None) -> None:
         from rclpy.node import Node
 
         from rrrobot_bringup.recorder import STACK_TOPICS, Recorder
         from rrrobot_msgs_py.ros import msg_type, sim_time_override, topic_qos
 
-        self.data = Collected()
+        self.data = Collected(step_ns=config.step_ns)
         self.node = Node("rrrobot_launch_monitor", namespace=namespace or None,
                          parameter_overrides=sim_time_override())
         self._handlers = {
@@ -139,10 +168,10 @@ class Monitor:
         self.recorder = None
         if bag is not None:
             self.recorder = Recorder(self.node, bag, STACK_TOPICS, namespace, on_message=self.handle,
-                                     announce=False)
+                                     announce=False, end_ns=end_ns)
         else:
             # Only what the summary needs: every extra stream costs the lockstep loop CPU.
-            for topic in (names.JOINT_STATES, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS):
+            for topic in SUMMARY_TOPICS:
                 resolved = names.resolve(topic, namespace)
                 self.node.create_subscription(msg_type(topic), resolved,
                                               functools.partial(self.handle, resolved),
@@ -150,25 +179,33 @@ class Monitor:
 
     def handle(self, topic: str, raw: bytes) -> None:
         handler = self._handlers.get(topic)
-        if handler is not None:
+        if handler is None:
+            return
+        try:
             handler(raw)
+        except (CdrError, KeyError, IndexError, ValueError) as exc:
+            count = self.data.malformed.get(topic, 0) + 1
+            self.data.malformed[topic] = count
+            if count == 1:
+                self.data.warnings[f"monitor: {topic}"] = f"skipped a message it cannot read ({exc})"
 
     def _on_state(self, raw: bytes) -> None:
         data = self.data
         msg = JointStateMsg.decode(raw)
         pos = msg.by_name("position")
-        data.states[msg.stamp_ns] = (*legs_of(msg, "position"), *legs_of(msg, "velocity"),
-                                     pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0))
-        data.arrival.setdefault(msg.stamp_ns, time.perf_counter())
+        data.add(data.states, msg.stamp_ns, (*legs_of(msg, "position"), *legs_of(msg, "velocity"),
+                                             pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0)))
+        if data.keeps(msg.stamp_ns):
+            data.arrival.setdefault(msg.stamp_ns, time.perf_counter())
         data.latest_ns = max(data.latest_ns, msg.stamp_ns)
 
     def _on_reference(self, raw: bytes) -> None:
         msg = JointStateMsg.decode(raw)
-        self.data.references[msg.stamp_ns] = (msg.position[0], msg.position[1])
+        self.data.add(self.data.references, msg.stamp_ns, legs_of(msg, "position"))
 
     def _on_command(self, raw: bytes) -> None:
         msg = JointStateMsg.decode(raw)
-        self.data.torques[msg.stamp_ns] = legs_of(msg, "effort")
+        self.data.add(self.data.torques, msg.stamp_ns, legs_of(msg, "effort"))
 
     def _on_diagnostics(self, raw: bytes) -> None:
         for status in DiagnosticArrayMsg.decode(raw).status:
@@ -179,7 +216,11 @@ class Monitor:
 
     def _on_odom(self, raw: bytes) -> None:
         msg = OdometryMsg.decode(raw)
-        self.data.odom[msg.stamp_ns] = (msg.position[0], msg.position[1])
+        self.data.add(self.data.odom, msg.stamp_ns, (msg.position[0], msg.position[1]))
+
+
+SUMMARY_TOPICS = (names.JOINT_STATES, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS)
+"""What the monitor reads when it does not record."""
 
 
 @dataclass
@@ -205,7 +246,7 @@ def launch(
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from rrrobot_msgs_py.ros import StopRequest, make_executor
+    from rrrobot_msgs_py.ros import PARENT_ENV, StopRequest, make_executor
 
     values = node_parameters(config, realtime)
     with tempfile.TemporaryDirectory(prefix="rrrobot-launch-") as tmp:
@@ -213,7 +254,8 @@ def launch(
         logs = log_dir or Path(tmp)
         logs.mkdir(parents=True, exist_ok=True)
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-        monitor = Monitor(namespace, bag)
+        end_ns = None if duration is None else round(duration * NANOSECONDS)
+        monitor = Monitor(namespace, config, bag, end_ns)
         executor = make_executor()
         executor.add_node(monitor.node)
         processes: dict[str, subprocess.Popen[bytes]] = {}
@@ -223,11 +265,12 @@ def launch(
         try:
             for node in ("odometry", "gait_controller", "simulator"):
                 log = (logs / f"{node}.log").open("wb")
+                # Own sessions keep a terminal's Ctrl-C from reaching the nodes before the
+                # launcher stops them in order; PARENT_ENV makes each die with the launcher.
                 processes[node] = subprocess.Popen(
                     node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
-                    env=dict(os.environ), start_new_session=True)
+                    env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
             _start_when_connected(monitor.node, executor, namespace, bag is not None, processes, stop)
-            end_ns = None if duration is None else round(duration * NANOSECONDS)
             last_flush = time.monotonic()
             while not stop.requested:
                 executor.spin_once(timeout_sec=0.05)
@@ -254,8 +297,7 @@ def launch(
             executor.shutdown()
             monitor.node.destroy_node()
             rclpy.try_shutdown()
-    end = None if duration is None else round(duration * NANOSECONDS)
-    return LaunchOutcome(monitor.data.result(config, end), reason, exit_codes, monitor.data.loop,
+    return LaunchOutcome(monitor.data.result(config, end_ns), reason, exit_codes, monitor.data.loop,
                          monitor.data.warnings)
 
 

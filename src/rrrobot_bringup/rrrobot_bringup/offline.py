@@ -21,6 +21,7 @@ from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
+from rrrobot_msgs_py.timing import RateLimiter
 from rrrobot_sim.simulation import NANOSECONDS, SimulationState
 
 RECORDED_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
@@ -85,6 +86,7 @@ def run_offline(
     simulation = make_simulation(sim_params, config.initial_legs())
     controller = make_controller(config.gait)
     odometry = config.make_odometry()
+    odom_limiter = RateLimiter(odom_params["publish_rate"])
     step_ns = config.step_ns
     steps = round(duration * NANOSECONDS / step_ns)
     clock_topic, state_topic, imu_topic, command_topic, reference_topic, odom_topic = (
@@ -110,9 +112,10 @@ def run_offline(
                 t_ns, model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
                 state.roll_rate, state.yaw_rate).encode())
             bag.write(imu_topic, t_ns, conversions.imu(t_ns, state.roll, state.yaw, omega).encode())
-            bag.write(odom_topic, t_ns, conversions.odometry(
-                t_ns, est.x, est.y, est.roll, est.yaw, est.velocity, omega, est.position_variance,
-                est.yaw_variance, odom_params["odom_frame"], odom_params["base_frame"]).encode())
+            if odom_limiter.accept(t_ns):
+                bag.write(odom_topic, t_ns, conversions.odometry(
+                    t_ns, est.x, est.y, est.roll, est.yaw, est.velocity, omega, est.position_variance,
+                    est.yaw_variance, odom_params["odom_frame"], odom_params["base_frame"]).encode())
             bag.write(command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
             bag.write(reference_topic, t_ns, conversions.leg_reference(
                 t_ns, reference.position, reference.velocity).encode())

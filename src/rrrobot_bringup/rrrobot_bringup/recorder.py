@@ -3,7 +3,10 @@
 Subscriptions are raw (the CDR bytes go to the file untouched) with the QoS the stack's
 publishers offer, so nothing is re-serialized and a latched topic is still delivered to a
 late recorder. The log time of a message is its header stamp where it has one, the clock
-value for ``/clock``, and the recorder's sim time otherwise.
+value for ``/clock``, and the recorder's sim time otherwise. A stamped message identical to
+the one just before it on its topic is a lockstep resend of the same sample (the simulator
+sends a state again while it waits for its answer, and the controller answers again): it is
+written once, so two identical runs give identical bags however their timing went.
 """
 
 from __future__ import annotations
@@ -62,13 +65,18 @@ class Recorder:
     Stack topics are subscribed at once with the stack's QoS; any other topic is subscribed
     when it appears in the graph (:meth:`discover`), with its publishers' QoS and the
     definition of its type from the ament share directories. ``on_message(topic, data)``
-    sees every message after it is written.
+    sees every message after it is written. With ``end_ns``, messages whose log time is later
+    are not written: a run of duration D holds exactly the samples of [0, D] on every topic,
+    however long the stack takes to stop.
     """
 
     def __init__(self, node: Node, bag: BagWriter, topics: Iterable[str], namespace: str = "",
                  on_message: Callable[[str, bytes], None] | None = None, *,
-                 announce: bool = True) -> None:
+                 announce: bool = True, end_ns: int | None = None) -> None:
         self.node = node
+        self.end_ns = end_ns
+        self.resends: dict[str, int] = {}
+        self._last: dict[str, bytes] = {}
         self._announce = announce
         self.bag = bag
         self.received: dict[str, int] = {}
@@ -110,8 +118,14 @@ class Recorder:
         return int(self.node.get_clock().now().nanoseconds)
 
     def _write(self, topic: str, type_name: str, data: bytes) -> None:
-        self.bag.write(topic, log_time_ns(type_name, data, self._now), data)
-        self.received[topic] += 1
+        log_time = log_time_ns(type_name, data, self._now)
+        if type_name in _STAMP_FIRST and self._last.get(topic) == data:
+            self.resends[topic] = self.resends.get(topic, 0) + 1
+        elif self.end_ns is None or log_time <= self.end_ns:
+            self.bag.write(topic, log_time, data)
+            self.received[topic] += 1
+            if type_name in _STAMP_FIRST:
+                self._last[topic] = data
         if self._on_message is not None:
             self._on_message(topic, data)
 
@@ -156,10 +170,10 @@ def record(output: str, topics: list[str], *, namespace: str = "", compression: 
     executor.add_node(node)
     try:
         with BagWriter(output, compression=compression, run_metadata=run_metadata) as bag:
-            recorder = Recorder(node, bag, topics or list(STACK_TOPICS), namespace)
+            end_ns = None if duration is None else round(duration * 1e9)
+            recorder = Recorder(node, bag, topics or list(STACK_TOPICS), namespace, end_ns=end_ns)
             echo(f"rrrobot record: writing {output}; Ctrl-C to stop")
             last_flush = last_discover = time.monotonic()
-            end_ns = None if duration is None else round(duration * 1e9)
             while not stop.requested and rclpy.ok():
                 executor.spin_once(timeout_sec=0.05)
                 now = time.monotonic()

@@ -147,5 +147,15 @@ class UnicycleOdometry:
         return (nu * math.sin(yaw), -nu * math.cos(yaw))
 
 
+def roll_yaw_rates(roll: float, angular_velocity: tuple[float, float, float]) -> tuple[float, float]:
+    """(roll rate, yaw rate) from the body angular velocity an IMU measures, rad/s.
+
+    For R = Rz(yaw) Rx(roll) the body rates are (roll_rate, yaw_rate sin roll,
+    yaw_rate cos roll), so the yaw rate is their projection on (0, sin roll, cos roll).
+    """
+    wx, wy, wz = angular_velocity
+    return wx, wy * math.sin(roll) + wz * math.cos(roll)
+
+
 def _wrap(angle: float) -> float:
     return math.atan2(math.sin(angle), math.cos(angle))

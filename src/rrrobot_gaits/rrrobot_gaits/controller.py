@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 from rrrobot_gaits.gaits import (
     Gait,
@@ -51,12 +49,6 @@ class GaitController:
         self._pending = gait
         self._schedule: _Schedule | None = None
         make_gait(gait, cycles=cycles, gait3=self.gait3)  # validate now, not at first tick
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> GaitController:
-        """From the gait controller's ROS parameters (``gait``, ``cycles``, gains, Gait 3)."""
-        return cls(values["gait"], cycles=values["cycles"], gait3=Gait3Settings.from_values(values),
-                   gains=PDGains.from_values(values))
 
     @property
     def gait_name(self) -> str:

@@ -1,8 +1,10 @@
 """The ``gait_controller`` node: tracks the selected gait with the PD law, on sim time.
 
 It answers ``joint_states`` with ``joint_commands`` stamped with the time of the state it
-answers (at most ``control_rate`` answers per sim second), and publishes the reference on
-``gait_reference``. The gait changes at runtime through the latched ``gait`` topic or the
+answers (at most ``control_rate`` answers per sim second, and every state of a simulator in
+lockstep: :mod:`rrrobot_gaits.answering`), and publishes the reference on ``gait_reference``.
+Time going back (a restarted simulator, a replayed bag) restarts the gait, said once.
+The gait changes at runtime through the latched ``gait`` topic or the
 ``gait`` parameter, with a smooth move from the current pose; ``leg_targets`` drive the
 ``manual`` gait; gains and Gait 3's shape are retunable live. Unknown gait names and bad
 targets are refused with the list of valid gaits (log and /diagnostics) and the current gait
@@ -16,9 +18,9 @@ from typing import Any
 
 from rclpy.node import Node
 
-from rrrobot_gaits.controller import GaitController
-from rrrobot_gaits.gaits import Gait3Settings, GaitError
-from rrrobot_gaits.pd import PDGains
+from rrrobot_gaits import configure
+from rrrobot_gaits.answering import AnswerPolicy
+from rrrobot_gaits.gaits import GaitError
 from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.messages import DiagnosticStatusMsg, JointStateMsg, StringMsg
@@ -34,16 +36,17 @@ from rrrobot_msgs_py.ros import (
 )
 
 NANOSECONDS = 1_000_000_000
-GAIN_PARAMETERS = {"kp", "kd", "torque_limit", "feedforward_inertia"}
-GAIT3_PARAMETERS = {"amplitude", "frequency", "phase", "offset", "ramp_time"}
 
 
 class GaitControllerNode(Node):
+    PARAMETER_TABLE = GAIT_CONTROLLER
+
     def __init__(self) -> None:
         super().__init__("gait_controller", parameter_overrides=sim_time_override())
         self.params = ParameterBinder(self, GAIT_CONTROLLER, self._on_parameters)
         v = self.params.values
-        self.controller = GaitController.from_values(v)
+        self.controller = configure.controller(v)
+        self.answers = AnswerPolicy(v["control_rate"])
         self.diagnostics = Diagnostics(self, "rrrobot_gaits")
         self._command_pub = RawPublisher(self, names.JOINT_COMMANDS, diagnostics=self.diagnostics)
         self._reference_pub = RawPublisher(self, names.GAIT_REFERENCE, diagnostics=self.diagnostics)
@@ -53,7 +56,6 @@ class GaitControllerNode(Node):
                                  topic_qos(names.GAIT), raw=True)
         self.create_subscription(msg_type(names.LEG_TARGETS), names.LEG_TARGETS, self._on_targets,
                                  topic_qos(names.LEG_TARGETS), raw=True)
-        self._last_answer_ns: int | None = None
         self._last_state: JointStateMsg | None = None
         self.get_logger().info(f"tracking {v['gait']} (kp {v['kp']:g}, kd {v['kd']:g}), "
                                f"at most {v['control_rate']:g} Hz")
@@ -90,15 +92,20 @@ class GaitControllerNode(Node):
             self._reject("rejected joint_states", "non-finite leg state")
             return
         self._last_state = msg
-        period_ns = NANOSECONDS / float(self.params.values["control_rate"])
-        last = self._last_answer_ns
-        # Answer every state at least 1/control_rate after the last answer (1 us of slack for
-        # rounding); a state with the same stamp again (a lockstep resend) is answered again.
-        if last is not None and msg.stamp_ns != last and msg.stamp_ns - last < period_ns - 1000:
-            return
+        decision = self.answers.decide(msg.stamp_ns)
         t = msg.stamp_ns / NANOSECONDS
+        if decision.time_went_back:
+            self.controller = configure.controller({**self.params.values, "gait": self.controller.gait_name})
+            self.diagnostics.report(DiagnosticStatusMsg.WARN, "time went back",
+                                    f"sim time jumped back to {t:.3f} s (a restarted simulator or a "
+                                    f"replayed bag): {self.controller.gait_name} starts afresh", msg.stamp_ns)
+        if decision.lockstep_detected:
+            self.get_logger().info(f"the simulator resent a state this controller skipped: it is in "
+                                   f"lockstep, so every state is answered (control_rate "
+                                   f"{self.params.values['control_rate']:g} Hz is below its state rate)")
+        if not decision.answer:
+            return
         torques, reference = self.controller.command(t, legs, rates)
-        self._last_answer_ns = msg.stamp_ns
         self._command_pub.publish(conversions.leg_command(msg.stamp_ns, torques).encode())
         self._reference_pub.publish(conversions.leg_reference(
             msg.stamp_ns, reference.position, reference.velocity).encode())
@@ -134,13 +141,15 @@ class GaitControllerNode(Node):
 
     def _on_parameters(self, changes: dict[str, Any]) -> None:
         merged = {**self.params.values, **changes}
-        if GAIN_PARAMETERS & changes.keys():
-            self.controller.set_gains(PDGains.from_values(merged))
+        if configure.GAIN_PARAMETERS & changes.keys():
+            self.controller.set_gains(configure.gains(merged))
+        if "control_rate" in changes:
+            self.answers.set_rate(merged["control_rate"])
         if "cycles" in changes:
             self.controller.cycles = merged["cycles"]
-        if GAIT3_PARAMETERS & changes.keys():
+        if configure.GAIT3_PARAMETERS & changes.keys():
             t, pose = self._now()
-            self.controller.set_gait3(Gait3Settings.from_values(merged), t, pose)
+            self.controller.set_gait3(configure.gait3_settings(merged), t, pose)
         if "gait" in changes:
             t, pose = self._now()
             self.controller.select(merged["gait"], t, pose)  # GaitError refuses the change

@@ -16,9 +16,8 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 from rrrobot_msgs_py.names import GAIT_NAMES
 
@@ -410,12 +409,6 @@ class Gait3Settings:
     offset: tuple[float, float] = (0.0, HALF_PI)
     ramp_time: float = 1.0
 
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> Gait3Settings:
-        """From the gait controller's ROS parameters (``amplitude``, ..., ``ramp_time``)."""
-        return cls(amplitude=values["amplitude"], frequency=values["frequency"],
-                   phase=(values["phase"][0], values["phase"][1]),
-                   offset=(values["offset"][0], values["offset"][1]), ramp_time=values["ramp_time"])
 
 
 def make_gait(

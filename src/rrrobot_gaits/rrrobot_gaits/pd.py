@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 from rrrobot_gaits.gaits import GaitError, LegReference
 
@@ -31,12 +29,6 @@ class PDGains:
     kd: float = 0.1
     torque_limit: float = 1.0
     feedforward_inertia: float = 2e-3
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> PDGains:
-        """From the gait controller's ROS parameters of the same names."""
-        return cls(kp=values["kp"], kd=values["kd"], torque_limit=values["torque_limit"],
-                   feedforward_inertia=values["feedforward_inertia"])
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd", "torque_limit", "feedforward_inertia"):

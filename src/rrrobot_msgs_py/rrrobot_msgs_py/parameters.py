@@ -122,10 +122,18 @@ SIMULATOR = _table(
     ParameterSpec("hip_offset", 0.2, "Body centre to hip b", "m", 1e-3, 10.0, read_only=True),
     ParameterSpec("roll_damping", 0.0, "Viscous damping on roll", "N m s/rad", 0.0, 100.0),
     ParameterSpec("yaw_damping", 0.0, "Viscous damping on yaw", "N m s/rad", 0.0, 100.0),
-    ParameterSpec("torque_limit", 1.0, "Limit on each applied leg torque", "N m", 1e-6, 100.0),
+    ParameterSpec("torque_limit", 1.0, "Motor current limit: the largest leg torque at any speed",
+                  "N m", 1e-6, 100.0),
+    ParameterSpec("max_leg_speed", 10.0, "Motor no-load speed: the deliverable torque falls "
+                  "linearly from torque_limit at rest to 0 at this leg speed", "rad/s", 0.1, 1000.0),
+    ParameterSpec("joint_damping", 0.0, "Viscous friction in each leg joint (0: the paper's "
+                  "frictionless joints)", "N m s/rad", 0.0, 1.0),
+    ParameterSpec("joint_friction", 0.0, "Coulomb friction in each leg joint (0: the paper's "
+                  "frictionless joints)", "N m", 0.0, 1.0),
     ParameterSpec("command_timeout", 0.1, "Realtime mode: a command older than this becomes zero torque",
                   "s", 1e-3, 10.0),
-    ParameterSpec("lockstep", True, "Advance only when the command answering the state arrived"),
+    ParameterSpec("lockstep", True, "Advance only when the command answering the state arrived "
+                  "(chosen at start-up)", read_only=True),
     ParameterSpec("publish_clock", True, "Publish /clock from the simulation time"),
     ParameterSpec("start_paused", False, "Start with time stopped until ~/pause is called with "
                   "false (lets a launcher connect every subscriber before t = 0)"),

@@ -134,10 +134,16 @@ class ParameterBinder:
         self._table = table
         self._on_change = on_change
         self.values: dict[str, Any] = {}
+        overrides = _start_up_overrides(node)
         for name, spec in table.items():
             default: Any = spec.default
             if spec.kind == "float_list" and not default:
                 default = Parameter.Type.DOUBLE_ARRAY  # an empty list has no type of its own
+            if name in overrides:
+                try:
+                    overrides[name] = _as_declared_type(spec, overrides[name])
+                except ParameterValueError as exc:
+                    raise SystemExit(f"{node.get_name()}: {exc}") from exc
             value = node.declare_parameter(name, default, descriptor(spec)).value
             if value is None:
                 value = []
@@ -145,7 +151,20 @@ class ParameterBinder:
                 self.values[name] = spec.validate(list(value) if spec.kind == "float_list" else value)
             except ParameterValueError as exc:
                 raise SystemExit(f"{node.get_name()}: {exc}") from exc
+        node.add_pre_set_parameters_callback(self._coerce)
         node.add_on_set_parameters_callback(self._callback)
+
+    def _coerce(self, parameters: list[Parameter]) -> list[Parameter]:
+        """Integers for doubles, as ROS users write them (``ros2 param set ... kp 3``); any
+        other mismatch is left for rclpy to refuse with its one-line reason."""
+        coerced = []
+        for parameter in parameters:
+            spec = self._table.get(parameter.name)
+            try:
+                coerced.append(_as_declared_type(spec, parameter) if spec is not None else parameter)
+            except ParameterValueError:
+                coerced.append(parameter)
+        return coerced
 
     def _callback(self, parameters: list[Parameter]) -> SetParametersResult:
         changes: dict[str, Any] = {}
@@ -157,8 +176,6 @@ class ParameterBinder:
                 value = parameter.value
                 if spec.kind == "float_list":
                     value = list(value) if value is not None else []
-                elif spec.kind == "float" and isinstance(value, int) and not isinstance(value, bool):
-                    value = float(value)
                 changes[parameter.name] = spec.validate(value)
             if changes:
                 self._on_change(changes)
@@ -167,6 +184,49 @@ class ParameterBinder:
             return SetParametersResult(successful=False, reason=str(exc))
         self.values.update(changes)
         return SetParametersResult(successful=True)
+
+
+def _start_up_overrides(node: Node) -> dict[str, Parameter]:
+    """The node's ``-p`` and params-file values, which rclpy checks against the declared type
+    before any callback runs. rclpy keeps them in ``Node._parameter_overrides`` and offers no
+    public accessor; coercing them there is what lets ``-p kp:=3`` declare a double."""
+    overrides: dict[str, Parameter] = getattr(node, "_parameter_overrides", {})
+    return overrides
+
+
+_INTEGER_TO_DOUBLE = {
+    ("float", Parameter.Type.INTEGER): Parameter.Type.DOUBLE,
+    ("float_list", Parameter.Type.INTEGER_ARRAY): Parameter.Type.DOUBLE_ARRAY,
+}
+
+
+def _as_declared_type(spec: ParameterSpec, parameter: Parameter) -> Parameter:
+    """``parameter`` with integers turned into the doubles ``spec`` declares.
+
+    Raises
+    ------
+    ParameterValueError
+        If the value has another type than the spec's (after that conversion); the message
+        names the parameter, the expected type and the value.
+    """
+    target = _INTEGER_TO_DOUBLE.get((spec.kind, parameter.type_))
+    if target is not None:
+        value = parameter.value
+        converted = float(value) if target == Parameter.Type.DOUBLE else [float(v) for v in value]
+        return Parameter(parameter.name, target, converted)
+    expected = Parameter.Type(_PARAMETER_TYPES[spec.kind])
+    empty_list = spec.kind == "float_list" and parameter.type_ in _EMPTY_ARRAY_TYPES and not parameter.value
+    if parameter.type_ != expected and not empty_list:
+        raise ParameterValueError(
+            f"{spec.name} must be {_TYPE_WORDS[spec.kind]}, got {parameter.value!r}")
+    return Parameter(parameter.name, expected, []) if empty_list else parameter
+
+
+_TYPE_WORDS = {"bool": "true or false", "int": "an integer", "float": "a number",
+               "str": "a string", "float_list": "a list of numbers"}
+_EMPTY_ARRAY_TYPES = frozenset({Parameter.Type.NOT_SET, Parameter.Type.BYTE_ARRAY, Parameter.Type.BOOL_ARRAY,
+                                Parameter.Type.INTEGER_ARRAY, Parameter.Type.DOUBLE_ARRAY,
+                                Parameter.Type.STRING_ARRAY})
 
 
 class Diagnostics:
@@ -193,8 +253,12 @@ class Diagnostics:
             values=tuple((k, str(v)) for k, v in {**(values or {}), "count": self.counts[key]}.items()))
         self._publisher.publish(DiagnosticArrayMsg(stamp_ns, (status,)).encode())
         if log:
+            # rclpy binds one severity to each logging call site: two sites, not one.
             logger = self._node.get_logger()
-            (logger.error if level >= DiagnosticStatusMsg.ERROR else logger.warning)(f"{key}: {message}")
+            if level >= DiagnosticStatusMsg.ERROR:
+                logger.error(f"{key}: {message}")
+            else:
+                logger.warning(f"{key}: {message}")
 
 
 def make_executor() -> Executor:
@@ -233,9 +297,13 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
     node's ``on_shutdown`` (a zero torque command, for instance) still reaches the wire, and
     then everything is torn down.
     """
+    if _wants_help(sys.argv[1:] if args is None else args):
+        print(_help_text(node_factory))
+        return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()
     stop.install()
+    die_with_parent()
     node: Node | None = None
     status = 0
     try:
@@ -258,6 +326,42 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
             node.destroy_node()
         rclpy.try_shutdown()
     return status
+
+
+PARENT_ENV = "RRROBOT_PARENT_PID"
+"""Set by ``rrrobot launch`` for the nodes it starts: the launcher's process id."""
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent() -> None:
+    """Ask the kernel for SIGTERM when the launcher that started this node dies, however it
+    dies (SIGKILL included), so no node outlives it; SIGTERM ends the node cleanly."""
+    parent = os.environ.get(PARENT_ENV)
+    if not parent or not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != int(parent):  # the launcher died before the request took hold
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _wants_help(args: list[str]) -> bool:
+    """``--help``/``-h`` before any ``--ros-args`` (after it, rcl owns the arguments)."""
+    head = args[:args.index("--ros-args")] if "--ros-args" in args else args
+    return any(a in ("-h", "--help") for a in head)
+
+
+def _help_text(node_factory: Callable[[], Node]) -> str:
+    """The node module's docstring and its parameters with defaults, units and ranges."""
+    doc = sys.modules[getattr(node_factory, "__module__", "__main__")].__doc__ or ""
+    table: Mapping[str, ParameterSpec] = getattr(node_factory, "PARAMETER_TABLE", {})
+    lines = [doc.strip(), "",
+             "Usage: ros2 run PACKAGE EXECUTABLE [--ros-args -p NAME:=VALUE --params-file FILE "
+             "-r __ns:=/NAMESPACE]", "", "Parameters:"]
+    lines += [f"  {name} (default {spec.default!r}): {spec.describe()}" for name, spec in table.items()]
+    return "\n".join(lines)
 
 
 def sim_time_override() -> list[Parameter]:

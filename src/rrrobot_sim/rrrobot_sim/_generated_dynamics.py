@@ -2,7 +2,7 @@
 # change the generator and regenerate; tests/test_generated_dynamics.py checks they agree.
 # ruff: noqa
 # mypy: ignore-errors
-from math import cos, sin
+from math import cos, sin, tanh
 
 
 def yaw_mass_matrix(yaw, phi1, phi2, body_mass, leg_mass, leg_length, hip_offset):
@@ -74,42 +74,76 @@ def yaw_acceleration_function(body_mass, leg_mass, leg_length, hip_offset, yaw_d
 
 
 def yaw_rk4_function(acceleration):
-    """steps(x, tau1, tau2, h, count): ``count`` RK4 steps of the yaw model."""
+    """steps(x, tau1, tau2, h, count, drive...): ``count`` RK4 steps of the yaw model
+    with the leg commands (tau1, tau2) delivered by the motors' torque-speed band and less
+    joint friction, both re-evaluated at every step; returns the state and the sums of
+    the delivered motor torques."""
 
-    def steps(x, tau1, tau2, h, count):
+    def steps(x, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb, smoothing):
         yaw, phi1, phi2, yaw_rate, phi1_rate, phi2_rate = x
         half = 0.5 * h
         sixth = h / 6.0
+        slope = torque_limit / max_speed
+        delivered1 = 0.0
+        delivered2 = 0.0
         for _ in range(count):
-            a1_0, a1_1, a1_2 = acceleration(yaw, phi1, phi2, yaw_rate, phi1_rate, phi2_rate, tau1, tau2)
+            upper = torque_limit - slope * phi1_rate
+            if upper > torque_limit:
+                upper = torque_limit
+            lower = -torque_limit - slope * phi1_rate
+            if lower < -torque_limit:
+                lower = -torque_limit
+            t1 = tau1 if tau1 > lower else lower
+            if t1 > upper:
+                t1 = upper
+            delivered1 += t1
+            if coulomb:
+                t1 -= damping * phi1_rate + coulomb * tanh(phi1_rate / smoothing)
+            elif damping:
+                t1 -= damping * phi1_rate
+            upper = torque_limit - slope * phi2_rate
+            if upper > torque_limit:
+                upper = torque_limit
+            lower = -torque_limit - slope * phi2_rate
+            if lower < -torque_limit:
+                lower = -torque_limit
+            t2 = tau2 if tau2 > lower else lower
+            if t2 > upper:
+                t2 = upper
+            delivered2 += t2
+            if coulomb:
+                t2 -= damping * phi2_rate + coulomb * tanh(phi2_rate / smoothing)
+            elif damping:
+                t2 -= damping * phi2_rate
+            a1_0, a1_1, a1_2 = acceleration(yaw, phi1, phi2, yaw_rate, phi1_rate, phi2_rate, t1, t2)
             yaw_2 = yaw + half * yaw_rate
             phi1_2 = phi1 + half * phi1_rate
             phi2_2 = phi2 + half * phi2_rate
             yaw_rate_2 = yaw_rate + half * a1_0
             phi1_rate_2 = phi1_rate + half * a1_1
             phi2_rate_2 = phi2_rate + half * a1_2
-            a2_0, a2_1, a2_2 = acceleration(yaw_2, phi1_2, phi2_2, yaw_rate_2, phi1_rate_2, phi2_rate_2, tau1, tau2)
+            a2_0, a2_1, a2_2 = acceleration(yaw_2, phi1_2, phi2_2, yaw_rate_2, phi1_rate_2, phi2_rate_2, t1, t2)
             yaw_3 = yaw + half * yaw_rate_2
             phi1_3 = phi1 + half * phi1_rate_2
             phi2_3 = phi2 + half * phi2_rate_2
             yaw_rate_3 = yaw_rate + half * a2_0
             phi1_rate_3 = phi1_rate + half * a2_1
             phi2_rate_3 = phi2_rate + half * a2_2
-            a3_0, a3_1, a3_2 = acceleration(yaw_3, phi1_3, phi2_3, yaw_rate_3, phi1_rate_3, phi2_rate_3, tau1, tau2)
+            a3_0, a3_1, a3_2 = acceleration(yaw_3, phi1_3, phi2_3, yaw_rate_3, phi1_rate_3, phi2_rate_3, t1, t2)
             yaw_4 = yaw + h * yaw_rate_3
             phi1_4 = phi1 + h * phi1_rate_3
             phi2_4 = phi2 + h * phi2_rate_3
             yaw_rate_4 = yaw_rate + h * a3_0
             phi1_rate_4 = phi1_rate + h * a3_1
             phi2_rate_4 = phi2_rate + h * a3_2
-            a4_0, a4_1, a4_2 = acceleration(yaw_4, phi1_4, phi2_4, yaw_rate_4, phi1_rate_4, phi2_rate_4, tau1, tau2)
+            a4_0, a4_1, a4_2 = acceleration(yaw_4, phi1_4, phi2_4, yaw_rate_4, phi1_rate_4, phi2_rate_4, t1, t2)
             yaw += sixth * (yaw_rate + 2.0 * (yaw_rate_2 + yaw_rate_3) + yaw_rate_4)
             phi1 += sixth * (phi1_rate + 2.0 * (phi1_rate_2 + phi1_rate_3) + phi1_rate_4)
             phi2 += sixth * (phi2_rate + 2.0 * (phi2_rate_2 + phi2_rate_3) + phi2_rate_4)
             yaw_rate += sixth * (a1_0 + 2.0 * (a2_0 + a3_0) + a4_0)
             phi1_rate += sixth * (a1_1 + 2.0 * (a2_1 + a3_1) + a4_1)
             phi2_rate += sixth * (a1_2 + 2.0 * (a2_2 + a3_2) + a4_2)
-        return (yaw, phi1, phi2, yaw_rate, phi1_rate, phi2_rate)
+        return (yaw, phi1, phi2, yaw_rate, phi1_rate, phi2_rate), delivered1, delivered2
 
     return steps
 
@@ -346,14 +380,48 @@ def roll_yaw_acceleration_function(body_mass, leg_mass, leg_length, hip_offset, 
 
 
 def roll_yaw_rk4_function(acceleration):
-    """steps(x, tau1, tau2, h, count): ``count`` RK4 steps of the roll_yaw model."""
+    """steps(x, tau1, tau2, h, count, drive...): ``count`` RK4 steps of the roll_yaw model
+    with the leg commands (tau1, tau2) delivered by the motors' torque-speed band and less
+    joint friction, both re-evaluated at every step; returns the state and the sums of
+    the delivered motor torques."""
 
-    def steps(x, tau1, tau2, h, count):
+    def steps(x, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb, smoothing):
         roll, yaw, phi1, phi2, roll_rate, yaw_rate, phi1_rate, phi2_rate = x
         half = 0.5 * h
         sixth = h / 6.0
+        slope = torque_limit / max_speed
+        delivered1 = 0.0
+        delivered2 = 0.0
         for _ in range(count):
-            a1_0, a1_1, a1_2, a1_3 = acceleration(roll, yaw, phi1, phi2, roll_rate, yaw_rate, phi1_rate, phi2_rate, tau1, tau2)
+            upper = torque_limit - slope * phi1_rate
+            if upper > torque_limit:
+                upper = torque_limit
+            lower = -torque_limit - slope * phi1_rate
+            if lower < -torque_limit:
+                lower = -torque_limit
+            t1 = tau1 if tau1 > lower else lower
+            if t1 > upper:
+                t1 = upper
+            delivered1 += t1
+            if coulomb:
+                t1 -= damping * phi1_rate + coulomb * tanh(phi1_rate / smoothing)
+            elif damping:
+                t1 -= damping * phi1_rate
+            upper = torque_limit - slope * phi2_rate
+            if upper > torque_limit:
+                upper = torque_limit
+            lower = -torque_limit - slope * phi2_rate
+            if lower < -torque_limit:
+                lower = -torque_limit
+            t2 = tau2 if tau2 > lower else lower
+            if t2 > upper:
+                t2 = upper
+            delivered2 += t2
+            if coulomb:
+                t2 -= damping * phi2_rate + coulomb * tanh(phi2_rate / smoothing)
+            elif damping:
+                t2 -= damping * phi2_rate
+            a1_0, a1_1, a1_2, a1_3 = acceleration(roll, yaw, phi1, phi2, roll_rate, yaw_rate, phi1_rate, phi2_rate, t1, t2)
             roll_2 = roll + half * roll_rate
             yaw_2 = yaw + half * yaw_rate
             phi1_2 = phi1 + half * phi1_rate
@@ -362,7 +430,7 @@ def roll_yaw_rk4_function(acceleration):
             yaw_rate_2 = yaw_rate + half * a1_1
             phi1_rate_2 = phi1_rate + half * a1_2
             phi2_rate_2 = phi2_rate + half * a1_3
-            a2_0, a2_1, a2_2, a2_3 = acceleration(roll_2, yaw_2, phi1_2, phi2_2, roll_rate_2, yaw_rate_2, phi1_rate_2, phi2_rate_2, tau1, tau2)
+            a2_0, a2_1, a2_2, a2_3 = acceleration(roll_2, yaw_2, phi1_2, phi2_2, roll_rate_2, yaw_rate_2, phi1_rate_2, phi2_rate_2, t1, t2)
             roll_3 = roll + half * roll_rate_2
             yaw_3 = yaw + half * yaw_rate_2
             phi1_3 = phi1 + half * phi1_rate_2
@@ -371,7 +439,7 @@ def roll_yaw_rk4_function(acceleration):
             yaw_rate_3 = yaw_rate + half * a2_1
             phi1_rate_3 = phi1_rate + half * a2_2
             phi2_rate_3 = phi2_rate + half * a2_3
-            a3_0, a3_1, a3_2, a3_3 = acceleration(roll_3, yaw_3, phi1_3, phi2_3, roll_rate_3, yaw_rate_3, phi1_rate_3, phi2_rate_3, tau1, tau2)
+            a3_0, a3_1, a3_2, a3_3 = acceleration(roll_3, yaw_3, phi1_3, phi2_3, roll_rate_3, yaw_rate_3, phi1_rate_3, phi2_rate_3, t1, t2)
             roll_4 = roll + h * roll_rate_3
             yaw_4 = yaw + h * yaw_rate_3
             phi1_4 = phi1 + h * phi1_rate_3
@@ -380,7 +448,7 @@ def roll_yaw_rk4_function(acceleration):
             yaw_rate_4 = yaw_rate + h * a3_1
             phi1_rate_4 = phi1_rate + h * a3_2
             phi2_rate_4 = phi2_rate + h * a3_3
-            a4_0, a4_1, a4_2, a4_3 = acceleration(roll_4, yaw_4, phi1_4, phi2_4, roll_rate_4, yaw_rate_4, phi1_rate_4, phi2_rate_4, tau1, tau2)
+            a4_0, a4_1, a4_2, a4_3 = acceleration(roll_4, yaw_4, phi1_4, phi2_4, roll_rate_4, yaw_rate_4, phi1_rate_4, phi2_rate_4, t1, t2)
             roll += sixth * (roll_rate + 2.0 * (roll_rate_2 + roll_rate_3) + roll_rate_4)
             yaw += sixth * (yaw_rate + 2.0 * (yaw_rate_2 + yaw_rate_3) + yaw_rate_4)
             phi1 += sixth * (phi1_rate + 2.0 * (phi1_rate_2 + phi1_rate_3) + phi1_rate_4)
@@ -389,6 +457,6 @@ def roll_yaw_rk4_function(acceleration):
             yaw_rate += sixth * (a1_1 + 2.0 * (a2_1 + a3_1) + a4_1)
             phi1_rate += sixth * (a1_2 + 2.0 * (a2_2 + a3_2) + a4_2)
             phi2_rate += sixth * (a1_3 + 2.0 * (a2_3 + a3_3) + a4_3)
-        return (roll, yaw, phi1, phi2, roll_rate, yaw_rate, phi1_rate, phi2_rate)
+        return (roll, yaw, phi1, phi2, roll_rate, yaw_rate, phi1_rate, phi2_rate), delivered1, delivered2
 
     return steps

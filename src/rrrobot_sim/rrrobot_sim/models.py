@@ -30,6 +30,10 @@ Vector = Sequence[float] | FloatArray
 """A coordinate-ordered vector: a sequence of floats or a 1-D array."""
 
 
+DrivenSteps = Callable[..., tuple[tuple[float, ...], float, float]]
+"""RK4 steps of a model with its legs driven: (state after the steps, delivered torque sums)."""
+
+
 @dataclass(frozen=True)
 class ModelSpec:
     name: str
@@ -37,7 +41,7 @@ class ModelSpec:
     mass_matrix: Callable[..., tuple[float, ...]]
     bias: Callable[..., tuple[float, ...]]
     acceleration_factory: Callable[..., Callable[..., tuple[float, ...]]]
-    rk4_factory: Callable[..., Callable[..., tuple[float, ...]]]
+    rk4_factory: Callable[..., DrivenSteps]
 
 
 _SPECS = {
@@ -81,7 +85,9 @@ class Model:
         self.acceleration_function = self.spec.acceleration_factory(*self._mass_args, *damping)
         """q_ddot(*q, *q_dot, tau1, tau2): the integrator's hot path, plain floats."""
         self.rk4_steps = self.spec.rk4_factory(self.acceleration_function)
-        """rk4_steps(x, tau1, tau2, h, count) -> x after ``count`` RK4 steps of ``h`` s."""
+        """rk4_steps(x, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb,
+        smoothing) -> (x after ``count`` RK4 steps of ``h`` s, delivered torque sums): the legs
+        driven through :class:`rrrobot_sim.actuator.LegDrive`'s model."""
 
     # -- matrix form, for analysis and tests -------------------------------------------------
 

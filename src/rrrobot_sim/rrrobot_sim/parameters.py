@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, fields
-from typing import Any
 
 
 class ParameterError(ValueError):
@@ -55,8 +53,3 @@ class RobotParameters:
     def leg_inertia(self) -> float:
         """m_l l^2, the inertia of one leg about its hinge, kg m^2."""
         return self.leg_mass * self.leg_length**2
-
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> RobotParameters:
-        """From the simulator's ROS parameters (``body_mass``, ..., ``yaw_damping``)."""
-        return cls(**{f.name: float(values[f.name]) for f in fields(cls)})

@@ -8,10 +8,10 @@ nanoseconds so that stamps derived from it never drift.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
+from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model, body_angular_velocity
 
 NANOSECONDS = 1_000_000_000
@@ -65,6 +65,16 @@ class SimulationState:
         return body_angular_velocity(self.roll, self.roll_rate, self.yaw_rate)
 
 
+MAX_ANGLE_PER_STEP = 0.02
+"""Largest angle any coordinate may turn in one RK4 step, rad. Normal runs stay far below it
+at ``physics_rate`` (about 3 mrad per ms); faster motion is split into shorter steps, so RK4
+keeps its accuracy whatever the rates."""
+MAX_SUBSTEP_FACTOR = 64
+"""At most this many times the nominal steps per command; needing more is a divergence."""
+MAX_RATE = 1.0e4
+"""Any rate beyond this (rad/s) is a diverged state, not motion a robot can have."""
+
+
 class Simulation:
     """Integrates a :class:`Model` with RK4 at ``physics_rate`` between torque commands.
 
@@ -74,9 +84,10 @@ class Simulation:
         The dynamics to integrate.
     physics_rate:
         Integration rate, Hz; each held command is split into equal RK4 steps no longer
-        than ``1 / physics_rate``.
-    torque_limit:
-        Symmetric limit applied to each leg torque, N m.
+        than ``1 / physics_rate`` (and shorter while the state moves fast, see
+        :data:`MAX_ANGLE_PER_STEP`).
+    drive:
+        The legs' motors and joint friction (torque limit, torque-speed band, friction).
     initial_legs:
         (phi1, phi2) at rest at t = 0, rad. Body attitude starts at zero.
     """
@@ -86,45 +97,35 @@ class Simulation:
         model: Model,
         *,
         physics_rate: float = 1000.0,
-        torque_limit: float = 1.0,
+        drive: LegDrive | None = None,
         initial_legs: tuple[float, float] = (0.0, 0.0),
     ) -> None:
-        if not (math.isfinite(physics_rate) and physics_rate > 0.0):
-            raise ValueError(f"physics_rate must be > 0 Hz, got {physics_rate}")
-        if not (math.isfinite(torque_limit) and torque_limit > 0.0):
-            raise ValueError(f"torque_limit must be > 0 N m, got {torque_limit}")
+        _check_rate(physics_rate)
         if not all(math.isfinite(a) for a in initial_legs) or len(initial_legs) != 2:
             raise ValueError(f"initial_legs must be two finite angles, got {initial_legs}")
         self.model = model
         self.physics_rate = float(physics_rate)
-        self.torque_limit = float(torque_limit)
+        self.drive = drive or LegDrive()
         self.initial_legs = (float(initial_legs[0]), float(initial_legs[1]))
         self.reset()
 
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any], initial_legs: tuple[float, float]) -> Simulation:
-        """From the simulator's ROS parameters (model, masses, damping, rates, limit)."""
-        from rrrobot_sim.parameters import RobotParameters
-
-        return cls(Model(values["model"], RobotParameters.from_values(values)),
-                   physics_rate=values["physics_rate"], torque_limit=values["torque_limit"],
-                   initial_legs=initial_legs)
+    @property
+    def torque_limit(self) -> float:
+        """Limit on each leg torque, N m."""
+        return self.drive.torque_limit
 
     def reconfigure(self, *, model: Model | None = None, physics_rate: float | None = None,
-                    torque_limit: float | None = None) -> None:
-        """Change damping or masses (a new model of the same kind), rate or limit; keep the state."""
+                    drive: LegDrive | None = None) -> None:
+        """Change damping or masses (a new model of the same kind), rate or drive; keep the state."""
         if model is not None:
             if model.name != self.model.name:
                 raise ValueError(f"cannot switch a running {self.model.name} simulation to {model.name}")
             self.model = model
         if physics_rate is not None:
-            if not (math.isfinite(physics_rate) and physics_rate > 0.0):
-                raise ValueError(f"physics_rate must be > 0 Hz, got {physics_rate}")
+            _check_rate(physics_rate)
             self.physics_rate = float(physics_rate)
-        if torque_limit is not None:
-            if not (math.isfinite(torque_limit) and torque_limit > 0.0):
-                raise ValueError(f"torque_limit must be > 0 N m, got {torque_limit}")
-            self.torque_limit = float(torque_limit)
+        if drive is not None:
+            self.drive = drive
 
     def reset(self, *, keep_time: bool = False) -> None:
         """Back to rest at the initial pose; time restarts at zero unless ``keep_time``."""
@@ -148,7 +149,7 @@ class Simulation:
         )
 
     def limit(self, torques: tuple[float, float]) -> tuple[float, float]:
-        """Torques after validation and the symmetric limit.
+        """Torques after validation and the drive's current limit.
 
         Raises
         ------
@@ -159,28 +160,57 @@ class Simulation:
             raise CommandError(f"expected 2 leg torques, got {len(torques)}")
         if not all(math.isfinite(t) for t in torques):
             raise CommandError(f"non-finite torque command {tuple(torques)}")
-        lim = self.torque_limit
-        return (min(max(torques[0], -lim), lim), min(max(torques[1], -lim), lim))
+        return (self.drive.limit(torques[0]), self.drive.limit(torques[1]))
 
     def advance(self, torques: tuple[float, float], duration_ns: int) -> SimulationState:
-        """Hold ``torques`` (N m, limited) for ``duration_ns`` and return the new state.
+        """Hold the command ``torques`` (N m) for ``duration_ns`` and return the new state.
+
+        The motors deliver the command within their torque-speed band, re-evaluated at every
+        RK4 step; the state's ``effort`` is the mean delivered motor torque over the hold.
 
         Raises
         ------
         CommandError
             On a rejected command; the state is left untouched.
         DivergenceError
-            If the state becomes non-finite (the state is left at the last finite value).
+            If the state would leave what the integrator can follow (non-finite, or rates
+            beyond :data:`MAX_RATE`); the state is left at its last good value.
         """
         if duration_ns <= 0:
             raise ValueError(f"duration must be positive, got {duration_ns} ns")
-        tau1, tau2 = self.limit(torques)
-        steps = max(1, math.ceil(duration_ns * self.physics_rate / NANOSECONDS - 1e-9))
+        command = self.limit(torques)
+        steps = self._steps(duration_ns)
         h = duration_ns / NANOSECONDS / steps
-        x = list(self.model.rk4_steps(self._x, tau1, tau2, h, steps))
+        d = self.drive
+        x, delivered1, delivered2 = self.model.rk4_steps(
+            self._x, command[0], command[1], h, steps, d.torque_limit, d.max_speed, d.damping,
+            d.coulomb, d.smoothing_speed(h, self.model.parameters.leg_inertia))
+        self._check(x)
+        self._x = list(x)
+        self._time_ns += duration_ns
+        self._effort = (delivered1 / steps, delivered2 / steps)
+        return self.state
+
+    def _steps(self, duration_ns: int) -> int:
+        """RK4 steps for a hold: by ``physics_rate``, more while the state moves fast."""
+        seconds = duration_ns / NANOSECONDS
+        nominal = max(1, math.ceil(seconds * self.physics_rate - 1e-9))
+        fastest = max(abs(v) for v in self._x[self.model.dof:])
+        needed = max(nominal, math.ceil(seconds * fastest / MAX_ANGLE_PER_STEP - 1e-9))
+        if needed > MAX_SUBSTEP_FACTOR * nominal:
+            raise DivergenceError(f"rates of {fastest:.3g} rad/s at t = {self._time_ns / NANOSECONDS:.6f} s "
+                                  "are beyond what the integrator can follow")
+        return needed
+
+    def _check(self, x: Sequence[float]) -> None:
         if not all(math.isfinite(v) for v in x):
             raise DivergenceError(f"state diverged at t = {self._time_ns / NANOSECONDS:.6f} s")
-        self._x = x
-        self._time_ns += duration_ns
-        self._effort = (tau1, tau2)
-        return self.state
+        fastest = max(abs(v) for v in x[self.model.dof:])
+        if fastest > MAX_RATE:
+            raise DivergenceError(f"rates reached {fastest:.3g} rad/s at t = "
+                                  f"{self._time_ns / NANOSECONDS:.6f} s")
+
+
+def _check_rate(physics_rate: float) -> None:
+    if not (math.isfinite(physics_rate) and physics_rate > 0.0):
+        raise ValueError(f"physics_rate must be > 0 Hz, got {physics_rate}")

@@ -10,6 +10,7 @@ import pytest
 
 from rrrobot_msgs_py.conversions import quaternion, roll_yaw_from_quaternion
 from rrrobot_msgs_py.names import MODEL_NAMES
+from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model, body_angular_velocity
 from rrrobot_sim.parameters import ParameterError, RobotParameters
 from rrrobot_sim.simulation import CommandError, Simulation
@@ -175,7 +176,7 @@ def test_bad_commands_are_rejected_and_not_integrated() -> None:
 
 
 def test_torque_limit_is_enforced() -> None:
-    sim = Simulation(Model("yaw"), torque_limit=0.2)
+    sim = Simulation(Model("yaw"), drive=LegDrive(torque_limit=0.2))
     assert sim.advance((5.0, -5.0), 1_000_000).effort == (0.2, -0.2)
 
 

@@ -1,0 +1,37 @@
+"""The simulator's ROS parameters (``rrrobot_msgs_py.parameters.SIMULATOR`` names) turned into
+its cores: the one place that maps those names to typed arguments, for the node and the
+offline runner alike."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import fields
+from typing import Any
+
+from rrrobot_sim.actuator import LegDrive
+from rrrobot_sim.models import Model
+from rrrobot_sim.parameters import RobotParameters
+from rrrobot_sim.simulation import Simulation
+
+DRIVE_PARAMETERS = {"torque_limit": "torque_limit", "max_leg_speed": "max_speed",
+                    "joint_damping": "damping", "joint_friction": "coulomb"}
+"""Simulator parameter -> LegDrive field."""
+ROBOT_PARAMETERS = frozenset(f.name for f in fields(RobotParameters))
+"""Simulator parameters that are RobotParameters fields of the same name."""
+
+
+def robot_parameters(values: Mapping[str, Any]) -> RobotParameters:
+    return RobotParameters(**{name: float(values[name]) for name in ROBOT_PARAMETERS})
+
+
+def model(values: Mapping[str, Any]) -> Model:
+    return Model(values["model"], robot_parameters(values))
+
+
+def leg_drive(values: Mapping[str, Any]) -> LegDrive:
+    return LegDrive(**{field: float(values[name]) for name, field in DRIVE_PARAMETERS.items()})
+
+
+def simulation(values: Mapping[str, Any], initial_legs: tuple[float, float]) -> Simulation:
+    return Simulation(model(values), physics_rate=values["physics_rate"], drive=leg_drive(values),
+                      initial_legs=initial_legs)
