@@ -152,12 +152,12 @@ class Monitor:
                  end_ns: int | None = None) -> None:
         from rclpy.node import Node
 
-        from rrrobot_bringup.recorder import STACK_TOPICS, Recorder
-        from rrrobot_msgs_py.ros import msg_type, sim_time_override, topic_qos
+        from rrrobot_bringup.recorder import STACK_TOPICS, Recorder, count_matches
+        from rrrobot_msgs_py.ros import msg_type, topic_qos
 
         self.data = Collected(step_ns=config.step_ns)
-        self.node = Node("rrrobot_launch_monitor", namespace=namespace or None,
-                         parameter_overrides=sim_time_override())
+        # Wall time: the monitor reads sim time from the stamps (see Recorder.sim_now_ns).
+        self.node = Node("rrrobot_launch_monitor", namespace=namespace or None)
         self._handlers = {
             names.resolve(names.JOINT_STATES, namespace): self._on_state,
             names.resolve(names.GAIT_REFERENCE, namespace): self._on_reference,
@@ -166,16 +166,20 @@ class Monitor:
             names.DIAGNOSTICS: self._on_diagnostics,
         }
         self.recorder = None
+        self.matched: dict[str, int] = {}
+        """Publishers each of the monitor's subscriptions is matched with (resolved topics)."""
         if bag is not None:
             self.recorder = Recorder(self.node, bag, STACK_TOPICS, namespace, on_message=self.handle,
                                      announce=False, end_ns=end_ns)
+            self.matched = self.recorder.matched
         else:
             # Only what the summary needs: every extra stream costs the lockstep loop CPU.
             for topic in SUMMARY_TOPICS:
                 resolved = names.resolve(topic, namespace)
                 self.node.create_subscription(msg_type(topic), resolved,
                                               functools.partial(self.handle, resolved),
-                                              topic_qos(topic), raw=True)
+                                              topic_qos(topic), raw=True,
+                                              event_callbacks=count_matches(self.matched, resolved))
 
     def handle(self, topic: str, raw: bytes) -> None:
         handler = self._handlers.get(topic)
@@ -270,7 +274,7 @@ def launch(
                 processes[node] = subprocess.Popen(
                     node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
                     env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
-            _start_when_connected(monitor.node, executor, namespace, bag is not None, processes, stop)
+            _start_when_connected(monitor, executor, namespace, bag is not None, processes, stop)
             last_flush = time.monotonic()
             while not stop.requested:
                 executor.spin_once(timeout_sec=0.05)
@@ -309,14 +313,17 @@ MATCH_SETTLE = 0.3
 endpoints of a discovered pair takes a little longer than discovering them."""
 
 
-def _start_when_connected(node: Any, executor: Any, namespace: str, recording: bool,
+def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recording: bool,
                           processes: dict[str, subprocess.Popen[bytes]], stop: Any) -> None:
-    """Wait until every node's publishers and subscriptions are in the graph, then unpause."""
+    """Wait until every node's publishers and subscriptions are in the graph and the monitor's
+    own subscriptions are matched with their publishers, then unpause: the first sample of
+    every stream then reaches every reader."""
+    node = monitor.node
     r = functools.partial(names.resolve, namespace=namespace)
-    # The nodes' own subscriptions, plus the monitor's (/imu and /joint_commands only when
-    # recording).
+    # The nodes' own subscriptions (/clock: the controller's and the odometry's sim time),
+    # plus the monitor's (/imu, /joint_commands and /clock only when recording).
     needed_subscribers = {r(names.JOINT_STATES): 2, r(names.IMU): 1 + int(recording),
-                          r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 3,
+                          r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 2 + int(recording),
                           r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1}
@@ -327,6 +334,8 @@ def _start_when_connected(node: Any, executor: Any, namespace: str, recording: b
                    if node.count_subscribers(t) < n]
         missing += [f"{n} publisher(s) of {t}" for t, n in needed_publishers.items()
                     if node.count_publishers(t) < n]
+        missing += [f"the monitor's match with {t}" for t in needed_publishers
+                    if t in monitor.matched and monitor.matched[t] < needed_publishers[t]]
         if not missing:
             break
         if any(p.poll() is not None for p in processes.values()):

@@ -29,7 +29,8 @@ STACK_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS
 
 
 _STAMP = struct.Struct("<iI")  # builtin_interfaces/Time right after the CDR header
-_STAMP_FIRST = names.STAMPED_TYPES | {"rosgraph_msgs/msg/Clock"}
+CLOCK_TYPE = names.TOPIC_TYPES[names.CLOCK]
+_STAMP_FIRST = names.STAMPED_TYPES | {CLOCK_TYPE}
 
 
 def log_time_ns(type_name: str, data: bytes, clock: Callable[[], int]) -> int:
@@ -38,6 +39,20 @@ def log_time_ns(type_name: str, data: bytes, clock: Callable[[], int]) -> int:
         sec, nanosec = _STAMP.unpack_from(data, 4)
         return int(sec * 1_000_000_000 + nanosec)
     return clock()
+
+
+def count_matches(counts: dict[str, int], topic: str) -> Any:
+    """Subscription event callbacks keeping ``counts[topic]`` at the number of publishers the
+    subscription is matched with. Discovery (the graph) sees an endpoint before DDS has
+    matched it, and a volatile sample published in between is lost to this reader."""
+    from rclpy.event_handler import SubscriptionEventCallbacks
+
+    counts.setdefault(topic, 0)
+
+    def matched(info: Any) -> None:
+        counts[topic] = int(info.current_count)
+
+    return SubscriptionEventCallbacks(matched=matched)
 
 
 FLUSH_PERIOD = 0.5
@@ -75,7 +90,13 @@ class Recorder:
                  announce: bool = True, end_ns: int | None = None) -> None:
         self.node = node
         self.end_ns = end_ns
+        self.sim_now_ns = 0
+        """The latest /clock value: the log time of messages without a stamp. The recorder
+        follows /clock itself rather than through a node on sim time, whose own /clock
+        subscription beside this one made rclpy's EventsExecutor stop delivering one of them."""
         self.resends: dict[str, int] = {}
+        self.matched: dict[str, int] = {}
+        """Publishers each subscription is matched with now (not only discovered)."""
         self._last: dict[str, bytes] = {}
         self._announce = announce
         self.bag = bag
@@ -90,6 +111,9 @@ class Recorder:
                 self._subscribe(resolved, names.TOPIC_TYPES[short], TOPIC_QOS.get(short, QosSpec()))
             else:
                 self._pending[resolved] = topic
+        if names.CLOCK not in self.received:
+            self.node.create_subscription(message_class(CLOCK_TYPE), names.CLOCK, self._follow_clock,
+                                          qos_profile(TOPIC_QOS[names.CLOCK]), raw=True)
         self.discover()
 
     def _subscribe(self, topic: str, type_name: str, qos: QosSpec, definition: str | None = None) -> None:
@@ -97,7 +121,8 @@ class Recorder:
         self.received[topic] = 0
         self.node.create_subscription(message_class(type_name), topic,
                                       functools.partial(self._write, topic, type_name),
-                                      qos_profile(qos), raw=True)
+                                      qos_profile(qos), raw=True,
+                                      event_callbacks=count_matches(self.matched, topic))
         if self._announce:
             self.node.get_logger().info(f"recording {topic} [{type_name}]")
 
@@ -114,10 +139,15 @@ class Recorder:
                 self._subscribe(topic, type_name, qos, definition=full_definition(type_name))
                 del self._pending[topic]
 
+    def _follow_clock(self, data: bytes) -> None:
+        self.sim_now_ns = log_time_ns(CLOCK_TYPE, data, lambda: self.sim_now_ns)
+
     def _now(self) -> int:
-        return int(self.node.get_clock().now().nanoseconds)
+        return self.sim_now_ns
 
     def _write(self, topic: str, type_name: str, data: bytes) -> None:
+        if topic == names.CLOCK:
+            self._follow_clock(data)
         log_time = log_time_ns(type_name, data, self._now)
         if type_name in _STAMP_FIRST and self._last.get(topic) == data:
             self.resends[topic] = self.resends.get(topic, 0) + 1
@@ -160,12 +190,12 @@ def record(output: str, topics: list[str], *, namespace: str = "", compression: 
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from rrrobot_msgs_py.ros import StopRequest, make_executor, sim_time_override
+    from rrrobot_msgs_py.ros import StopRequest, make_executor
 
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()
     stop.install()
-    node = Node("rrrobot_recorder", namespace=namespace or None, parameter_overrides=sim_time_override())
+    node = Node("rrrobot_recorder", namespace=namespace or None)
     executor = make_executor()
     executor.add_node(node)
     try:
@@ -183,7 +213,7 @@ def record(output: str, topics: list[str], *, namespace: str = "", compression: 
                 if now - last_discover >= 0.5:
                     recorder.discover()
                     last_discover = now
-                if end_ns is not None and node.get_clock().now().nanoseconds >= end_ns:
+                if end_ns is not None and recorder.sim_now_ns >= end_ns:
                     break
             drain(executor, recorder)
             return dict(recorder.received)

@@ -381,7 +381,7 @@ def translate_gait(cycles: int = 0) -> SequenceGait:
     - -roll: bracket(leg 2, +pi/2) then bracket(leg 1, -pi/2)  -> (-2r, 0)
     - -yaw:  bracket(leg 1, +pi/2) then bracket(leg 1, -pi/2)  -> (0, 2y)
 
-    The signs hold for DESIGN.md's conventions, where r > 0 and y < 0 (see
+    The signs hold for docs/interface.md's conventions, where r > 0 and y < 0 (see
     docs/paper-reproduction.md). All four pairs start and end at (0, 0) at rest, so no joining
     moves are needed. Each phase runs its pair ``TRANSLATE_ROUNDS`` times, in palindromic
     order (A B, B A, ...), which cancels the second-order (commutator) drift of the unwanted

@@ -1,4 +1,4 @@
-"""rosbag2-compatible MCAP files: one run, one file (DESIGN.md, Bags).
+"""rosbag2-compatible MCAP files: one run, one file (docs/interface.md, Bags).
 
 What :class:`BagWriter` writes is what ``ros2 bag record -s mcap`` (Jazzy) writes, so
 ``ros2 bag info/play``, the ``rosbags`` library and Foxglove read it: profile ``ros2``;

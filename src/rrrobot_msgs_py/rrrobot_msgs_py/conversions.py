@@ -1,7 +1,7 @@
 """Core values -> the stack's messages, in one place for the nodes and the offline runner.
 
-Inputs are plain numbers (SI units, the conventions of DESIGN.md), so the core packages need
-not know the message layer and this module needs no core package.
+Inputs are plain numbers (SI units, the conventions of docs/interface.md), so the core
+packages need not know the message layer and this module needs no core package.
 """
 
 from __future__ import annotations

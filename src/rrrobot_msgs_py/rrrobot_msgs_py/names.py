@@ -1,4 +1,4 @@
-"""The interface contract of DESIGN.md as constants: topics, joints, frames.
+"""The interface contract of docs/interface.md as constants: topics, joints, frames.
 
 Topic names are relative (no leading slash) so a namespace can hold a second robot, except
 ``/clock`` and ``/diagnostics``, which are global by ROS convention.

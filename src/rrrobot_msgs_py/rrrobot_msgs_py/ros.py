@@ -24,6 +24,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
@@ -66,9 +67,19 @@ class RawPublisher:
         self._node = node
         self._topic = topic
         self._diagnostics = diagnostics
-        self._publisher = node.create_publisher(msg_type(topic), topic,
-                                                qos_profile(publisher_spec(topic, may_block=may_block)))
+        self.matched = 0
+        self._publisher = node.create_publisher(
+            msg_type(topic), topic, qos_profile(publisher_spec(topic, may_block=may_block)),
+            event_callbacks=PublisherEventCallbacks(matched=self._on_matched))
         self.failures = 0
+
+    def _on_matched(self, info: Any) -> None:
+        self.matched = int(info.current_count)
+
+    def readers_matched(self) -> bool:
+        """True once DDS has matched every subscription the graph shows: discovery sees a
+        reader before it is matched, and a volatile sample published in between is lost."""
+        return self.matched >= self._publisher.get_subscription_count()
 
     def publish(self, data: bytes, stamp_ns: int = 0) -> bool:
         try:
@@ -365,5 +376,5 @@ def _help_text(node_factory: Callable[[], Node]) -> str:
 
 
 def sim_time_override() -> list[Parameter]:
-    """Every node but the simulator runs on /clock (DESIGN.md)."""
+    """Every node but the simulator runs on /clock (docs/interface.md)."""
     return [Parameter("use_sim_time", Parameter.Type.BOOL, True)]

@@ -1,4 +1,4 @@
-"""Physical parameters of RRRobot (DESIGN.md defaults, paper Sec. 3.1)."""
+"""Physical parameters of RRRobot (docs/interface.md defaults, paper Sec. 3.1)."""
 
 from __future__ import annotations
 

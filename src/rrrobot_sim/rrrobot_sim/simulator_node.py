@@ -53,6 +53,9 @@ REPORT_PERIOD = 5.0
 """Wall seconds between realtime loop statistics on /diagnostics."""
 TIMER_PERIOD_LOCKSTEP = 0.05
 """Wall seconds between lockstep's checks for a resend or a stall."""
+MATCH_WAIT = 2.0
+"""Wall seconds lockstep waits, when time starts, for DDS to match every discovered reader
+before it publishes the first state anyway."""
 
 
 class SimulatorNode(Node):
@@ -82,6 +85,7 @@ class SimulatorNode(Node):
         self.steps = 0
         self._last_report = time.monotonic()
         self._timer = self.create_timer(self._timer_period(), self._on_timer)
+        self._first_state_due: float | None = None
         if not self.paused:
             self._publish_state()
         mode = "lockstep" if self.lockstep_mode else "realtime"
@@ -145,6 +149,14 @@ class SimulatorNode(Node):
         self._state_pub.publish(self._joint_states(), t)
         self.lockstep.published(t, time.monotonic())
 
+    def _publish_first_state(self, now: float) -> None:
+        """Time (re)starts: publish once every reader is matched, so none misses this state."""
+        assert self._first_state_due is not None
+        publishers = (self._clock_pub, self._state_pub, self._imu_pub)
+        if all(p.readers_matched() for p in publishers) or now >= self._first_state_due:
+            self._first_state_due = None
+            self._publish_state()
+
     def _step(self, torques: tuple[float, float]) -> None:
         try:
             self.sim.advance(torques, self.step_ns)
@@ -182,6 +194,9 @@ class SimulatorNode(Node):
             return
         now = time.monotonic()
         if self.lockstep_mode:
+            if self._first_state_due is not None:
+                self._publish_first_state(now)
+                return
             if self.lockstep.resend_due(now):
                 self._resend_state()
             stalled = self.lockstep.stalled_for(now)
@@ -237,7 +252,8 @@ class SimulatorNode(Node):
         else:
             self.watchdog.rearm(time.monotonic())  # do not trip the watchdog for the pause itself
             if self.lockstep_mode:
-                self._publish_state()
+                self._first_state_due = time.monotonic() + MATCH_WAIT
+                self._publish_first_state(time.monotonic())
         response.success = True
         response.message = "paused" if self.paused else "running"
         return response

@@ -27,7 +27,7 @@ def rotation(q: np.ndarray, model: str) -> np.ndarray:
 
 
 def world_points(q: np.ndarray, model: str, p: RobotParameters) -> list[tuple[float, np.ndarray]]:
-    """Each point mass and its world position, from DESIGN.md's geometry."""
+    """Each point mass and its world position, from docs/interface.md's geometry."""
     phi1, phi2 = q[-2], q[-1]
     b, length = p.hip_offset, p.leg_length
     body = [np.zeros(3), np.array([0, b, 0]), np.array([0, -b, 0])]
