@@ -79,6 +79,7 @@ def test_every_command_has_help(tmp_path: Path) -> None:
         assert out.returncode == 0 and "usage:" in out.stdout
 
 
+@pytest.mark.slow
 def test_figures(tmp_path: Path) -> None:
     out = rrrobot("figures", "--out", "figs", "-q", cwd=tmp_path)
     assert out.returncode == 0, out.stderr

@@ -22,6 +22,7 @@ EXECUTABLES = {
 }
 
 
+@pytest.mark.slow
 def test_colcon_build_and_run(tmp_path: Path, ros_env: dict[str, str]) -> None:
     colcon = Path(sys.executable).parent / "colcon"
     if not colcon.exists():

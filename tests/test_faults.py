@@ -158,6 +158,7 @@ def test_monitor_survives_a_malformed_command_while_recording(ros_env: dict[str,
     assert "net_roll_rad" in out
 
 
+@pytest.mark.slow
 def test_a_duration_run_records_exactly_that_span(ros_env: dict[str, str], tmp_path: Path) -> None:
     """`launch --duration 3 --record` gave 606 and 706 joint_states in two runs."""
     data = []

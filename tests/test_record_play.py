@@ -53,6 +53,7 @@ def test_signals_finalize_and_nothing_is_lost(ros_env: dict[str, str], tmp_path:
     assert info.run_parameters["command"] == "record"
 
 
+@pytest.mark.slow
 def test_sigkill_leaves_complete_chunks_readable(ros_env: dict[str, str], tmp_path: Path) -> None:
     out = tmp_path / "killed.mcap"
     recorder = start_recorder(ros_env, out)

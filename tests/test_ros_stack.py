@@ -65,6 +65,7 @@ def states_until(path: Path, end_ns: int) -> dict[str, list[bytes]]:
     return out
 
 
+@pytest.mark.slow
 def test_launch_is_deterministic_and_equals_simulate(ros_env: dict[str, str], tmp_path: Path) -> None:
     """Lockstep over DDS gives the same state sequence twice, and the same as rrrobot simulate."""
     common = ["--gait", "gait1", "--cycles", "1", "-p", "kp:=2.5"]

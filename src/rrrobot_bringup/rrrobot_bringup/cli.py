@@ -40,11 +40,19 @@ def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignor
         from rrrobot_msgs_py.bag import BagReader
 
         base = RunConfig.metadata_parameters(BagReader(args.from_bag).info.run_parameters)
-    return RunConfig.from_cli(args.assignments, args.params_files, overrides, base=base)
+    return RunConfig.from_cli(args.assignments, args.params_files, overrides, base=base,
+                              namespace=getattr(args, "namespace", ""))
 
 
-def _default_cycles(gait: str) -> int | None:
-    return {"gait3": 80, "translate": 1, "hold": None, "manual": None}.get(gait, 10)
+def _run_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    """The run's parameters; without --cycles, --duration or a cycles parameter, a gait runs
+    its default number of cycles (the same for simulate and launch)."""
+    from rrrobot_gaits.gaits import default_cycles
+
+    config = _config(args, args.cycles)
+    if args.cycles is None and config.gait["cycles"] == 0 and args.duration is None:
+        config = _config(args, default_cycles(config.gait["gait"]))
+    return config
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
@@ -52,13 +60,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from rrrobot_bringup.progress import ProgressBar
     from rrrobot_msgs_py.bag import BagWriter
 
-    config = _config(args, args.cycles)
     if args.from_bag and args.duration is None:
         from rrrobot_msgs_py.bag import BagReader
 
         args.duration = BagReader(args.from_bag).info.end_ns / 1e9  # the same span as the bag
-    if args.cycles is None and config.gait["cycles"] == 0 and args.duration is None:
-        config = _config(args, _default_cycles(config.gait["gait"]))
+    config = _run_config(args)
     if args.duration is not None:
         if args.duration <= 0:
             raise UsageError(f"--duration must be > 0 s, got {args.duration}")
@@ -103,7 +109,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from rrrobot_bringup.offline import default_duration, format_summary, summary
     from rrrobot_bringup.progress import ProgressBar
 
-    config = _config(args, args.cycles)
+    config = _run_config(args)
     if args.duration is not None and args.duration <= 0:
         raise UsageError(f"--duration must be > 0 s, got {args.duration}")
     if args.duration is None and config.gait["cycles"] > 0:
@@ -228,7 +234,7 @@ def build_parser() -> argparse.ArgumentParser:
                                      "one MCAP bag per run, then a summary.")
     _add_run_options(sim)
     sim.add_argument("--cycles", type=int, help="gait cycles, then hold the start pose "
-                     "(default: 10, 80 for gait3, 1 for translate)")
+                     "(default: 10, 80 for gait3, 1 for translate; hold and manual need --duration)")
     sim.add_argument("--settle", type=float, default=1.0, help="seconds held after the cycles (1)")
     sim.add_argument("--duration", type=float, help="sim seconds to run (overrides --cycles' end)")
     sim.add_argument("--output", "-o", help="MCAP file (default runs/MODEL-GAIT-TIME.mcap)")
@@ -244,7 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
                          description="The whole stack as separate node processes on DDS; stops "
                                      "after --duration sim seconds or on Ctrl-C, then a summary.")
     _add_run_options(lau)
-    lau.add_argument("--cycles", type=int, help="gait cycles, then hold the start pose (0 = forever)")
+    lau.add_argument("--cycles", type=int, help="gait cycles, then hold the start pose (default: as "
+                     "simulate; 0 = until Ctrl-C)")
     lau.add_argument("--duration", type=float,
                      help="sim seconds to run (default: the cycles plus --settle, else until Ctrl-C)")
     lau.add_argument("--settle", type=float, default=1.0, help="seconds held after the cycles (1)")

@@ -7,6 +7,7 @@ same simulation whichever way it runs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from rrrobot_estimator.unicycle import UnicycleOdometry
@@ -32,6 +33,71 @@ def start_pose(gait: dict[str, Any]) -> tuple[float, float]:
     return g.start_pose
 
 
+def read_params_file(path: str | Path, namespace: str = "") -> list[parameters.FileParameters]:
+    """What a ROS params file sets for each of the stack's nodes in ``namespace``, read the way
+    rcl reads it: every top-level key is a node name pattern (``/robot2/simulator``, ``/**``,
+    ``/robot2/**``, ``/**/odometry``; ``*`` is one name, ``**`` any number; a key without the
+    leading ``/`` is the same key with it, so ``simulator`` is the root namespace's), with the
+    node's values under ``ros__parameters``; a key that matches no node of the stack is ignored,
+    as a node ignores other nodes' sections. Values come through rclpy's own parser.
+
+    Raises
+    ------
+    ParameterValueError
+        For a file that cannot be read or is not a ROS params file; the message says why.
+    """
+    import yaml
+    from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
+
+    try:
+        content = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise parameters.ParameterValueError(f"cannot read params file {path}: {exc.strerror}") from exc
+    except yaml.YAMLError as exc:
+        raise parameters.ParameterValueError(f"params file {path} is not valid YAML: "
+                                             f"{str(exc).splitlines()[0]}") from exc
+    if not isinstance(content, dict):
+        raise parameters.ParameterValueError(f"params file {path} must map node names to ros__parameters")
+    keys = list(content)
+    for key in keys:
+        body = content[key]
+        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
+            raise parameters.ParameterValueError(
+                f"params file {path}: {key!r} has no ros__parameters mapping")
+    # Wildcard sections first, so a node's own section overrides them (as rclpy orders them).
+    keys.sort(key=lambda k: "*" not in str(k))
+    prefix = f"/{namespace.strip('/')}" if namespace.strip("/") else ""
+    entries: list[parameters.FileParameters] = []
+    for key in keys:
+        matched = [node for node in parameters.NODES
+                   if _node_pattern_matches(str(key), f"{prefix}/{node}")]
+        if not matched:
+            continue
+        messages = parameter_dict_from_yaml_file(str(path), target_nodes=[key])
+        values = {name: parameter_value_to_python(msg.value) for name, msg in messages.items()}
+        if str(key).rstrip("/").split("/")[-1] in ("*", "**"):
+            # A section for any node: each value goes to the nodes that declare it.
+            entries.append((f"{path} [{key}]", None, values))
+        else:
+            entries += [(f"{path} [{key}]", node, values) for node in matched]
+    return entries
+
+
+def _node_pattern_matches(pattern: str, qualified: str) -> bool:
+    """rcl's node-name matching of a params-file key against ``/ns/.../node``."""
+    wanted = [p for p in pattern.split("/") if p]  # relative keys are absolute (rcl adds the /)
+    names = [p for p in qualified.split("/") if p]
+
+    def match(w: list[str], n: list[str]) -> bool:
+        if not w:
+            return not n
+        if w[0] == "**":
+            return any(match(w[1:], n[k:]) for k in range(len(n) + 1))
+        return bool(n) and w[0] in ("*", n[0]) and match(w[1:], n[1:])
+
+    return match(wanted, names)
+
+
 @dataclass(frozen=True)
 class RunConfig:
     """All parameters of one run, per node, plus what the command line added."""
@@ -41,12 +107,13 @@ class RunConfig:
     @classmethod
     def from_cli(cls, assignments: list[str], params_files: list[str],
                  overrides: dict[str, Any] | None = None, *,
-                 base: dict[str, Any] | None = None) -> RunConfig:
+                 base: dict[str, Any] | None = None, namespace: str = "") -> RunConfig:
         """Defaults, then ``base`` (``node.name`` values), params files, ``-p``, ``overrides``."""
         pairs = list((base or {}).items())
         pairs += [parameters.parse_assignment(a) for a in assignments]
         pairs += [(name, value) for name, value in (overrides or {}).items() if value is not None]
-        return cls(parameters.resolve(pairs, params_files))
+        files = [entry for path in params_files for entry in read_params_file(path, namespace)]
+        return cls(parameters.resolve(pairs, files))
 
     @staticmethod
     def metadata_parameters(metadata: dict[str, str]) -> dict[str, Any]:

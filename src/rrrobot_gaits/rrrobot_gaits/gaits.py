@@ -440,3 +440,15 @@ def make_gait(
     if name in ("hold", "manual"):
         return HoldGait(pose=pose, name=name)
     raise GaitError(f"unknown gait {name!r}; valid gaits: {', '.join(GAIT_NAMES)}")
+
+
+DEFAULT_CYCLES = {"gait3": 80, "translate": 1}
+"""Cycles a run takes when none are asked for: Gait 3's 80 are the paper's Sec. 4 run, one
+``translate`` is the whole Table-1 sequence; every other cyclic gait runs 10 (its figures)."""
+
+
+def default_cycles(name: str) -> int:
+    """Cycles of a run of gait ``name`` when none are given; 0 (forever) for hold and manual."""
+    if name in ("hold", "manual"):
+        return 0
+    return DEFAULT_CYCLES.get(name, 10)

@@ -8,7 +8,6 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import yaml
@@ -149,8 +148,8 @@ GAIT_CONTROLLER = _table(
     ParameterSpec("feedforward_inertia", 2e-3, "Inertia times reference acceleration added as "
                   "feed-forward (0 disables)", "kg m^2", 0.0, 10.0),
     ParameterSpec("torque_limit", 1.0, "Limit on each commanded torque", "N m", 1e-6, 100.0),
-    ParameterSpec("control_rate", 200.0, "Realtime mode command rate (lockstep answers every state)",
-                  "Hz", 1.0, 10000.0),
+    ParameterSpec("control_rate", 200.0, "Most states answered per second of sim time; a "
+                  "simulator in lockstep gets an answer to every state", "Hz", 1.0, 10000.0),
     ParameterSpec("cycles", 0, "Gait cycles before holding the start pose (0 = forever)", "", 0, 1e6),
     ParameterSpec("amplitude", math.pi / 8, "Gait 3 amplitude a", "rad", 0.0, math.pi),
     ParameterSpec("frequency", 5.0, "Gait 3 frequency omega", "rad/s", 1e-3, 100.0),
@@ -188,32 +187,21 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     return name.strip(), value
 
 
-def load_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
-    """A ROS params file: ``node_name: {ros__parameters: {...}}`` (``/**`` applies to all)."""
-    try:
-        content = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise ParameterValueError(f"cannot read params file {path}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
-        raise ParameterValueError(f"params file {path} is not valid YAML: {exc}") from exc
-    if not isinstance(content, dict):
-        raise ParameterValueError(f"params file {path} must map node names to ros__parameters")
-    result: dict[str, dict[str, Any]] = {}
-    for node, body in content.items():
-        if not isinstance(body, dict) or not isinstance(body.get("ros__parameters"), dict):
-            raise ParameterValueError(f"params file {path}: {node!r} has no ros__parameters mapping")
-        result[str(node).lstrip("/")] = dict(body["ros__parameters"])
-    return result
+FileParameters = tuple[str, str | None, Mapping[str, Any]]
+"""(origin, node, values): what a params file sets for one of the stack's nodes, or for every
+node that declares each name (node None: a wildcard section)."""
 
 
 def resolve(
     assignments: Iterable[tuple[str, Any]],
-    params_files: Iterable[str | Path] = (),
+    files: Iterable[FileParameters] = (),
 ) -> dict[str, dict[str, Any]]:
     """Per-node parameter values: defaults, then params files, then ``-p`` assignments.
 
     A ``-p`` name applies to every node that has it (``torque_limit`` is both the
-    simulator's and the controller's limit); ``node.name:=value`` targets one node.
+    simulator's and the controller's limit); ``node.name:=value`` targets one node. A params
+    file's values arrive already matched to the node they apply to (``rrrobot_bringup.config``
+    reads files the way rcl does).
 
     Raises
     ------
@@ -232,16 +220,10 @@ def resolve(
         for target in targets:
             values[target][name] = NODES[target][name].validate(value)
 
-    for path in params_files:
-        for node, params in load_params_file(path).items():
-            for name, value in params.items():
-                assign(None if node == "**" else node.rsplit("/", 1)[-1], name, value, str(path))
+    for origin, node, params in files:
+        for name, value in params.items():
+            assign(node, name, value, origin)
     for name, value in assignments:
         node, _, short = name.rpartition(".")
         assign(node or None, short, value, f"-p {name}")
-    sim, gait = values["simulator"], values["gait_controller"]
-    if sim["lockstep"] and gait["control_rate"] < sim["publish_rate"]:
-        raise ParameterValueError(
-            f"in lockstep every state needs an answer: control_rate ({gait['control_rate']:g} Hz) "
-            f"must be >= publish_rate ({sim['publish_rate']:g} Hz)")
     return values

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import pytest
 
@@ -31,16 +30,17 @@ def test_validation_reasons() -> None:
     assert SIMULATOR["initial_leg_angles"].validate([]) == []
 
 
-def test_assignments_and_files(tmp_path: Path) -> None:
-    params = tmp_path / "params.yaml"
-    params.write_text("/**:\n  ros__parameters:\n    torque_limit: 0.5\n"
-                      "gait_controller:\n  ros__parameters:\n    gait: gait2\n    kp: 4.0\n")
+def test_assignments_override_file_values() -> None:
+    files = [("a.yaml [/**]", None, {"torque_limit": 0.5}),
+             ("a.yaml [gait_controller]", "gait_controller", {"gait": "gait2", "kp": 4.0})]
     values = resolve([parse_assignment("kp:=3.0"), parse_assignment("simulator.torque_limit:=0.7")],
-                     [params])
+                     files)
     assert values["gait_controller"]["gait"] == "gait2"
     assert values["gait_controller"]["kp"] == 3.0  # -p wins over the file
     assert values["gait_controller"]["torque_limit"] == 0.5
     assert values["simulator"]["torque_limit"] == 0.7
+    with pytest.raises(ParameterValueError, match=r"a.yaml \[/\*\*\]: unknown parameter 'warp'"):
+        resolve([], [("a.yaml [/**]", None, {"warp": 1})])
 
 
 def test_unknown_and_malformed() -> None:
