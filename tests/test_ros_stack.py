@@ -219,6 +219,13 @@ def test_odometry_node_and_reset(processes: Processes, client: Client) -> None:
     client.spin_until(lambda: odom and odom[-1].stamp_ns == 500_000_000)
     assert odom[-1].position[1] == pytest.approx(-0.2 * 0.25, rel=1e-9)
     assert client.call(Trigger, "/odometry/reset", Trigger.Request()).success
+    # After the reset the pose starts again from the origin: the next sample only sets the
+    # attitude, the one after it integrates one step from there.
+    for k in (101, 102):
+        imu.publish(conversions.imu(k * 5_000_000, 0.5 * k * 0.005, 0.0, (0.5, 0.0, 0.0)).encode())
+    client.spin_until(lambda: odom[-1].stamp_ns == 510_000_000)
+    assert odom[-2].stamp_ns == 505_000_000 and odom[-2].position[:2] == (0.0, 0.0)
+    assert odom[-1].position[1] == pytest.approx(-0.2 * 0.5 * 0.005, rel=1e-9)
 
 
 def test_launch_in_a_namespace(ros_env: dict[str, str], tmp_path: Path) -> None:

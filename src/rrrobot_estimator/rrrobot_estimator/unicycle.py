@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from rrrobot_msgs_py.parameters import ODOMETRY
+
 
 class OdometryError(ValueError):
     """An IMU sample that cannot be integrated (non-finite, time going backwards)."""
@@ -87,7 +89,7 @@ class UnicycleOdometry:
         Growth of the reported covariance.
     """
 
-    def __init__(self, radius: float = 0.2, noise: NoiseModel | None = None) -> None:
+    def __init__(self, radius: float = ODOMETRY["radius"].default, noise: NoiseModel | None = None) -> None:
         if not (math.isfinite(radius) and radius > 0.0):
             raise OdometryError(f"radius must be > 0 m, got {radius}")
         self.radius = radius

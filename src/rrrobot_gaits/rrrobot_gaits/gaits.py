@@ -18,11 +18,18 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from rrrobot_msgs_py.names import GAIT_NAMES
+from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 
 HALF_PI = math.pi / 2
 QUARTER_PI = math.pi / 4
+_GAIT3_DEFAULTS: dict[str, Any] = {
+    name: (tuple(GAIT_CONTROLLER[name].default) if name in ("phase", "offset")
+           else GAIT_CONTROLLER[name].default)
+    for name in ("amplitude", "frequency", "phase", "offset", "ramp_time")}
+"""Gait 3's Table-3 defaults, from the parameter table (their one home)."""
 
 
 class GaitError(ValueError):
@@ -186,11 +193,11 @@ class SinusoidGait(Gait):
     """
 
     name: str = "gait3"
-    amplitude: float = math.pi / 8
-    frequency: float = 5.0
-    phase: tuple[float, float] = (0.0, HALF_PI)
-    offset: tuple[float, float] = (0.0, HALF_PI)
-    ramp_time: float = 1.0
+    amplitude: float = _GAIT3_DEFAULTS["amplitude"]
+    frequency: float = _GAIT3_DEFAULTS["frequency"]
+    phase: tuple[float, float] = _GAIT3_DEFAULTS["phase"]
+    offset: tuple[float, float] = _GAIT3_DEFAULTS["offset"]
+    ramp_time: float = _GAIT3_DEFAULTS["ramp_time"]
     cycles: int = 0
 
     def __post_init__(self) -> None:
@@ -403,11 +410,11 @@ def translate_gait(cycles: int = 0) -> SequenceGait:
 class Gait3Settings:
     """Gait 3 parameters (Table 3 defaults), as the ``gait3`` ROS parameters set them."""
 
-    amplitude: float = math.pi / 8
-    frequency: float = 5.0
-    phase: tuple[float, float] = (0.0, HALF_PI)
-    offset: tuple[float, float] = (0.0, HALF_PI)
-    ramp_time: float = 1.0
+    amplitude: float = _GAIT3_DEFAULTS["amplitude"]
+    frequency: float = _GAIT3_DEFAULTS["frequency"]
+    phase: tuple[float, float] = _GAIT3_DEFAULTS["phase"]
+    offset: tuple[float, float] = _GAIT3_DEFAULTS["offset"]
+    ramp_time: float = _GAIT3_DEFAULTS["ramp_time"]
 
 
 

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 from rrrobot_gaits.gaits import GaitError, LegReference
+from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -25,10 +26,10 @@ class PDGains:
         it. The default is the leg's own inertia m_l l^2 at the default mass and length.
     """
 
-    kp: float = 2.0
-    kd: float = 0.1
-    torque_limit: float = 1.0
-    feedforward_inertia: float = 2e-3
+    kp: float = GAIT_CONTROLLER["kp"].default
+    kd: float = GAIT_CONTROLLER["kd"].default
+    torque_limit: float = GAIT_CONTROLLER["torque_limit"].default
+    feedforward_inertia: float = GAIT_CONTROLLER["feedforward_inertia"].default
 
     def __post_init__(self) -> None:
         for name in ("kp", "kd", "torque_limit", "feedforward_inertia"):

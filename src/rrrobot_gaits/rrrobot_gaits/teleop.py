@@ -23,6 +23,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.conversions import legs_of
 from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
+from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 from rrrobot_msgs_py.ros import (
     RawPublisher,
     StopRequest,
@@ -58,8 +59,8 @@ class TeleopNode(Node):
         self.legs: tuple[float, float] | None = None
         self.targets: list[float] | None = None
         self.gait = "?"
-        self.amplitude = math.pi / 8
-        self.frequency = 5.0
+        self.amplitude: float = GAIT_CONTROLLER["amplitude"].default
+        self.frequency: float = GAIT_CONTROLLER["frequency"].default
 
     def _on_state(self, raw: bytes) -> None:
         # A state without the legs says nothing about where they are: keep the last pose.

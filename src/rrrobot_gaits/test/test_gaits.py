@@ -11,10 +11,12 @@ from rrrobot_gaits.controller import GaitController
 from rrrobot_gaits.gaits import (
     HALF_PI,
     QUARTER_PI,
+    Gait,
     Gait3Settings,
     GaitError,
     LegReference,
     SinusoidGait,
+    SquareGait,
     make_gait,
     translate_gait,
 )
@@ -24,14 +26,28 @@ from rrrobot_msgs_py.names import GAIT_NAMES
 FINITE_GAITS = ["yaw_bracket", "gait1", "gait1_prime", "gait2", "gait2_prime", "gait3", "translate"]
 
 
-@pytest.mark.parametrize("name", FINITE_GAITS)
+NON_DEFAULT = {
+    # Shapes other than the paper's: other amplitude, frequency, phases, offsets, ramp, timing.
+    "gait3_retuned": lambda cycles: SinusoidGait(amplitude=0.6, frequency=3.1, phase=(0.4, -1.0),
+                                                 offset=(0.2, 1.3), ramp_time=0.7, cycles=cycles),
+    "square_fast_leg2_first": lambda cycles: SquareGait("square", 0.3, -0.9, first_leg=2,
+                                                        move_time=0.6, cycles=cycles),
+}
+GAIT_CASES = [*FINITE_GAITS, *NON_DEFAULT]
+
+
+def build(name: str, cycles: int) -> Gait:
+    return NON_DEFAULT[name](cycles) if name in NON_DEFAULT else make_gait(name, cycles=cycles)
+
+
+@pytest.mark.parametrize("name", GAIT_CASES)
 def test_derivatives_are_consistent(name: str) -> None:
     """velocity = d position/dt and acceleration = d velocity/dt (central differences).
 
     Cubic moves have an acceleration step at each end, worth ~h x step in the velocity
     difference quotient; hence 1e-5 there, and acceleration only checked away from steps.
     """
-    gait = make_gait(name, cycles=1)
+    gait = build(name, 1)
     h = 1e-6
     for t in np.linspace(0.013, (gait.duration or 4.0) - 0.013, 97):
         lo, mid, hi = gait.reference(t - h), gait.reference(t), gait.reference(t + h)
@@ -43,9 +59,9 @@ def test_derivatives_are_consistent(name: str) -> None:
                                            mid.acceleration[leg], atol=1e-5)
 
 
-@pytest.mark.parametrize("name", FINITE_GAITS)
+@pytest.mark.parametrize("name", GAIT_CASES)
 def test_gaits_start_and_end_at_rest_at_start_pose(name: str) -> None:
-    gait = make_gait(name, cycles=2)
+    gait = build(name, 2)
     duration = gait.duration
     assert duration is not None
     for t in (0.0, duration, duration + 3.0):

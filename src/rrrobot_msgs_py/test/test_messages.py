@@ -8,6 +8,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rrrobot_msgs_py import conversions, definitions
@@ -73,10 +74,22 @@ def test_quaternion_conventions() -> None:
     assert conversions.roll_yaw_from_quaternion(q) == pytest.approx((0.3, -1.2), abs=1e-15)
 
 
-def test_imu_flags_missing_acceleration() -> None:
-    msg = conversions.imu(0, 0.0, 0.0, (0.0, 0.0, 0.0))
+def test_imu_carries_the_attitude_and_flags_missing_acceleration() -> None:
+    """The orientation is R = Rz(yaw) Rx(roll) as a quaternion; the rates are passed through;
+    the acceleration the fixed-base models do not provide is flagged as sensor_msgs/Imu says."""
+    roll, yaw = 0.3, -1.2
+    msg = ImuMsg.decode(conversions.imu(7, roll, yaw, (0.1, -0.2, 0.3)).encode())
+    x, y, z, w = msg.orientation
+    rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    cz, sz, cx, sx = np.cos(yaw), np.sin(yaw), np.cos(roll), np.sin(roll)
+    expected = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]]) @ np.array([[1, 0, 0], [0, cx, -sx],
+                                                                            [0, sx, cx]])
+    np.testing.assert_allclose(rotation, expected, atol=1e-15)
+    assert msg.angular_velocity == (0.1, -0.2, 0.3) and msg.stamp_ns == 7
     assert msg.linear_acceleration_covariance[0] == -1.0
-    assert isinstance(msg, ImuMsg)
+    assert msg.orientation_covariance[0] > 0.0 and msg.angular_velocity_covariance[0] > 0.0
 
 
 def test_odometry_covariance_not_zero() -> None:

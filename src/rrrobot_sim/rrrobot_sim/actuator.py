@@ -23,6 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from rrrobot_msgs_py.parameters import SIMULATOR
+
 COULOMB_SMOOTHING_SPEED = 0.01
 """Speed below which Coulomb friction fades linearly to zero, rad/s (at least)."""
 
@@ -43,10 +45,10 @@ class LegDrive:
         Coulomb (dry) joint friction, N m.
     """
 
-    torque_limit: float = 1.0
-    max_speed: float = 10.0
-    damping: float = 0.0
-    coulomb: float = 0.0
+    torque_limit: float = SIMULATOR["torque_limit"].default
+    max_speed: float = SIMULATOR["max_leg_speed"].default
+    damping: float = SIMULATOR["joint_damping"].default
+    coulomb: float = SIMULATOR["joint_friction"].default
 
     def __post_init__(self) -> None:
         for name in ("torque_limit", "max_speed"):

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from rrrobot_msgs_py.parameters import SIMULATOR
+
 
 class ParameterError(ValueError):
     """A physical or numerical parameter is out of its valid range."""
@@ -30,12 +32,12 @@ class RobotParameters:
         Viscous damping on the passive yaw joint, N m s/rad.
     """
 
-    body_mass: float = 3.0
-    leg_mass: float = 0.2
-    leg_length: float = 0.1
-    hip_offset: float = 0.2
-    roll_damping: float = 0.0
-    yaw_damping: float = 0.0
+    body_mass: float = SIMULATOR["body_mass"].default
+    leg_mass: float = SIMULATOR["leg_mass"].default
+    leg_length: float = SIMULATOR["leg_length"].default
+    hip_offset: float = SIMULATOR["hip_offset"].default
+    roll_damping: float = SIMULATOR["roll_damping"].default
+    yaw_damping: float = SIMULATOR["yaw_damping"].default
 
     def __post_init__(self) -> None:
         for field in fields(self):

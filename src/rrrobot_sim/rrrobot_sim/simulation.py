@@ -11,6 +11,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from rrrobot_msgs_py.parameters import SIMULATOR
 from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model, body_angular_velocity
 
@@ -96,7 +97,7 @@ class Simulation:
         self,
         model: Model,
         *,
-        physics_rate: float = 1000.0,
+        physics_rate: float = SIMULATOR["physics_rate"].default,
         drive: LegDrive | None = None,
         initial_legs: tuple[float, float] = (0.0, 0.0),
     ) -> None:

@@ -89,9 +89,31 @@ def test_pd_closed_loop_is_close_to_perfect_tracking() -> None:
 
 
 def test_leg2_first_reverses_the_yaw() -> None:
-    """Table 2's remark: moving leg 2 before leg 1 reverses the net yaw (mirror symmetry)."""
-    p = RobotParameters()
-    # Leg 2 first is the mirror image y -> -y: the same loop traversed with legs swapped.
-    swapped = (segment(p, 2, 0.0, math.pi / 2, 0.0) + segment(p, 1, 0.0, math.pi / 2, math.pi / 2)
-               + segment(p, 2, math.pi / 2, 0.0, math.pi / 2) + segment(p, 1, math.pi / 2, 0.0, 0.0))
-    np.testing.assert_allclose(swapped, -bracket_line_integral(p, 0.0, math.pi / 2), rtol=1e-12)
+    """Table 2's remark: moving leg 2 before leg 1 reverses the net yaw. Both orders are
+    simulated (legs on the reference, and with the PD in the loop) and compared with the
+    closed-form line integral."""
+    from rrrobot_gaits.gaits import SquareGait
+
+    model = Model("yaw")
+    expected = bracket_line_integral(model.parameters, 0.0, math.pi / 2)
+    nets = {}
+    for first in (1, 2):
+        gait = SquareGait(f"bracket_leg{first}", 0.0, math.pi / 2, first, cycles=1)
+
+        def legs(t: float, gait: SquareGait = gait):  # type: ignore[no-untyped-def]
+            r = gait.reference(t)
+            return r.position, r.velocity, r.acceleration
+
+        run = integrate_prescribed_shape(model, legs, gait.period, samples=3, breakpoints=(1.0, 2.0, 3.0))
+        nets[first] = run.body[-1, 0]
+    np.testing.assert_allclose(nets[1], expected, rtol=1e-6)
+    np.testing.assert_allclose(nets[2], -expected, rtol=1e-6)
+    sim = Simulation(model)
+    controller = GaitController("yaw_bracket")
+    controller.select("gait1_prime", 0.0, (0.0, 0.0), cycles=2)  # leg 2 first
+    state = sim.state
+    while state.time < 8.5:
+        torques, _ = controller.command(state.time, state.legs, state.leg_rates)
+        state = sim.advance(torques, 5_000_000)
+    gait1 = 2 * bracket_line_integral(model.parameters, 0.0, math.pi / 4)
+    np.testing.assert_allclose(state.yaw, -gait1, rtol=5e-3)
