@@ -12,19 +12,9 @@ from typing import Any
 
 from rrrobot_estimator.unicycle import UnicycleOdometry
 from rrrobot_gaits import configure as gait_configure
-from rrrobot_gaits.controller import GaitController
 from rrrobot_gaits.gaits import make_gait
 from rrrobot_msgs_py import parameters
-from rrrobot_sim import configure as sim_configure
-from rrrobot_sim.simulation import NANOSECONDS, Simulation
-
-
-def make_simulation(sim: dict[str, Any], initial_legs: tuple[float, float]) -> Simulation:
-    return sim_configure.simulation(sim, initial_legs)
-
-
-def make_controller(gait: dict[str, Any]) -> GaitController:
-    return gait_configure.controller(gait)
+from rrrobot_sim.simulation import NANOSECONDS
 
 
 def start_pose(gait: dict[str, Any]) -> tuple[float, float]:

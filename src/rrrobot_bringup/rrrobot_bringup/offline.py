@@ -15,13 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rrrobot_bringup.config import RunConfig, make_controller, make_simulation
+from rrrobot_bringup.config import RunConfig
+from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits.gaits import GaitError
 from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
 from rrrobot_msgs_py.timing import RateLimiter
+from rrrobot_sim import configure as sim_configure
 from rrrobot_sim.simulation import NANOSECONDS, SimulationState
 
 RECORDED_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
@@ -62,7 +64,7 @@ class RunResult:
 
 def default_duration(config: RunConfig, settle: float) -> float:
     """Sim seconds for the configured cycles plus ``settle``; GaitError if the gait never ends."""
-    controller = make_controller(config.gait)
+    controller = gait_configure.controller(config.gait)
     controller.select(config.gait["gait"], 0.0, config.initial_legs())
     gait = controller.gait
     assert gait is not None
@@ -83,8 +85,8 @@ def run_offline(
     """Simulate ``duration`` sim seconds; write every message to ``bag`` if given."""
     sim_params, odom_params = config.simulator, config.odometry
     model_name = sim_params["model"]
-    simulation = make_simulation(sim_params, config.initial_legs())
-    controller = make_controller(config.gait)
+    simulation = sim_configure.simulation(sim_params, config.initial_legs())
+    controller = gait_configure.controller(config.gait)
     odometry = config.make_odometry()
     odom_limiter = RateLimiter(odom_params["publish_rate"])
     step_ns = config.step_ns
