@@ -1,0 +1,234 @@
+#!/usr/bin/env python3
+"""Emit the rolling model's straight-line code from its SymPy derivation.
+
+The equations come from ``rrrobot_sim.derive.rolling.embedded`` (Kane's equations with the
+rolling constraint embedded in the speeds): M(q) u_dot = F(q, u, tau) and q_dot = K(q) u.
+The leg block of M is m_l l^2 times the identity, so the emitted solve is a Schur complement
+onto the 3x3 body block, inverted by cofactors: plain float arithmetic, no NumPy per call.
+
+Two modules come out of the same text:
+
+- ``_generated_rolling.py``: pure Python, the readable reference (and what the tests check
+  against the derivation);
+- ``_generated_rolling_numba.py``: the same functions under ``numba.njit(cache=True)``, the
+  simulator's hot path (CPython float arithmetic is about 60x slower on this model).
+
+Usage: ``python tools/generate_rolling.py --write`` (``--check`` compares; the test suite
+runs the same comparison).
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import re
+import sys
+
+import sympy as sp
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src/rrrobot_sim"))
+
+from rrrobot_sim.derive import rolling as d  # noqa: E402
+
+PACKAGE = ROOT / "src/rrrobot_sim/rrrobot_sim"
+OUTPUTS = {"python": PACKAGE / "_generated_rolling.py", "numba": PACKAGE / "_generated_rolling_numba.py"}
+SQUARE = re.compile(r"\b([A-Za-z_][A-Za-z_0-9]*)\*\*2\b")
+PARAMETER_NAMES = [str(s) for s in (*d.PARAMETERS, *d.DAMPING)]
+Q = "x, y, roll, pitch, yaw, phi1, phi2"
+U = "roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate"
+
+
+def trig_symbols(expressions: list[sp.Expr]) -> tuple[list[sp.Expr], list[str]]:
+    """sin/cos of each angle as a named local computed once, in front of the CSE'd code."""
+    replacements = {}
+    lines = []
+    for angle in (d.roll, d.pitch, d.yaw, d.phi1, d.phi2):
+        for function, prefix in ((sp.sin, "s"), (sp.cos, "c")):
+            symbol = sp.Symbol(f"{prefix}_{angle}")
+            replacements[function(angle)] = symbol
+            lines.append(f"{symbol} = {function.__name__}({angle})")
+    rewritten = [e.xreplace(replacements) for e in expressions]
+    used = set().union(*(e.free_symbols for e in rewritten))
+    return rewritten, [line for line in lines if sp.Symbol(line.split(" = ")[0]) in used]
+
+
+def straight_line(outputs: list[sp.Expr], names: list[str], indent: str) -> list[str]:
+    """Assignments computing ``outputs`` into ``names`` after common-subexpression elimination."""
+    outputs, trig = trig_symbols(outputs)
+    replacements, reduced = sp.cse(outputs, symbols=sp.numbered_symbols("t"), optimizations="basic")
+    lines = [f"{indent}{line}" for line in trig]
+    lines += [f"{indent}{symbol} = {sp.pycode(expression)}" for symbol, expression in replacements]
+    lines += [f"{indent}{name} = {sp.pycode(out)}" for name, out in zip(names, reduced, strict=True)]
+    # x**2 -> x*x: float multiplication is several times cheaper than pow in CPython.
+    return [SQUARE.sub(r"\1*\1", line.replace("math.", "")) for line in lines]
+
+
+def unpack(indent: str) -> str:
+    return f"{indent}({', '.join(PARAMETER_NAMES)}) = parameters"
+
+
+SOLVE = """\
+    # Schur complement onto the body block: the leg block of M is m_l l^2 times the identity.
+    inv_d = 1.0 / (leg_mass * leg_length * leg_length)
+    s00 = m00 - (m03 * m03 + m04 * m04) * inv_d
+    s01 = m01 - (m03 * m13 + m04 * m14) * inv_d
+    s02 = m02 - (m03 * m23 + m04 * m24) * inv_d
+    s11 = m11 - (m13 * m13 + m14 * m14) * inv_d
+    s12 = m12 - (m13 * m23 + m14 * m24) * inv_d
+    s22 = m22 - (m23 * m23 + m24 * m24) * inv_d
+    r0 = f0 - (m03 * f3 + m04 * f4) * inv_d
+    r1 = f1 - (m13 * f3 + m14 * f4) * inv_d
+    r2 = f2 - (m23 * f3 + m24 * f4) * inv_d
+    c00 = s11 * s22 - s12 * s12
+    c01 = s02 * s12 - s01 * s22
+    c02 = s01 * s12 - s02 * s11
+    c11 = s00 * s22 - s02 * s02
+    c12 = s01 * s02 - s00 * s12
+    c22 = s00 * s11 - s01 * s01
+    inv_det = 1.0 / (s00 * c00 + s01 * c01 + s02 * c02)
+    a0 = (c00 * r0 + c01 * r1 + c02 * r2) * inv_det
+    a1 = (c01 * r0 + c11 * r1 + c12 * r2) * inv_det
+    a2 = (c02 * r0 + c12 * r1 + c22 * r2) * inv_det
+    a3 = (f3 - m03 * a0 - m13 * a1 - m23 * a2) * inv_d
+    a4 = (f4 - m04 * a0 - m14 * a1 - m24 * a2) * inv_d"""
+
+MASS_ENTRIES = [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (1, 1), (1, 2), (1, 3), (1, 4),
+                (2, 2), (2, 3), (2, 4)]
+"""The entries SOLVE reads: the upper body block and the body-leg coupling (M is symmetric)."""
+
+
+def emit(eq: d.Embedded, decorator: str) -> str:
+    kinematics = eq.kinematics
+    speeds = sp.Matrix(d.SPEEDS)
+    x_rate, y_rate = (kinematics[i, :] * speeds for i in (0, 1))
+    mass = [eq.mass_matrix[i, j] for i, j in MASS_ENTRIES]
+    mass_names = [f"m{i}{j}" for i, j in MASS_ENTRIES]
+    state = f"{Q}, {U}"
+    accel = ", ".join(str(a) for a in d.accelerations)
+    full_mass = [eq.mass_matrix[i, j] for i in range(5) for j in range(5)]
+    blocks = [
+        f"{decorator}def rolling_mass_matrix({Q}, parameters):",
+        '    """M(q), row-major 5x5, in the speeds (roll, pitch, yaw, phi1, phi2) rates."""',
+        unpack("    "),
+        *straight_line(full_mass, [f"m{k}" for k in range(25)], "    "),
+        f"    return ({', '.join(f'm{k}' for k in range(25))})",
+        "",
+        "",
+        f"{decorator}def rolling_forcing({state}, tau1, tau2, parameters):",
+        '    """F(q, u, tau): torques, damping, gravity, velocity-product terms; N m."""',
+        unpack("    "),
+        *straight_line(list(eq.forcing), [f"f{k}" for k in range(5)], "    "),
+        "    return (f0, f1, f2, f3, f4)",
+        "",
+        "",
+        f"{decorator}def rolling_derivative({state}, tau1, tau2, parameters):",
+        '    """(x_dot, y_dot, u_dot): the rolling constraint and M^-1 F; m/s and rad/s^2."""',
+        unpack("    "),
+        *straight_line([x_rate[0], y_rate[0], *mass, *eq.forcing],
+                       ["x_rate", "y_rate", *mass_names, *(f"f{k}" for k in range(5))], "    "),
+        SOLVE,
+        "    return (x_rate, y_rate, a0, a1, a2, a3, a4)",
+        "",
+        "",
+        f"{decorator}def rolling_contact_force({state}, {accel}, parameters):",
+        '    """The floor\'s force on the robot in base_link, N (Newton for the whole robot)."""',
+        unpack("    "),
+        *straight_line(list(eq.contact_force_body), ["fx", "fy", "fz"], "    "),
+        "    return (fx, fy, fz)",
+        "",
+        "",
+        f"{decorator}def rolling_energy({state}, parameters):",
+        '    """(kinetic, potential) energy, J; potential is zero with every mass at the floor."""',
+        unpack("    "),
+        *straight_line([eq.kinetic_energy, eq.potential_energy], ["kinetic", "potential"], "    "),
+        "    return (kinetic, potential)",
+        "",
+        "",
+        emit_rk4(decorator),
+    ]
+    return "\n".join(blocks)
+
+
+def emit_rk4(decorator: str) -> str:
+    """Unrolled fixed-step RK4 over scalars, with q_dot = (x_dot, y_dot, u) and u_dot."""
+    q = Q.split(", ")
+    u = U.split(", ")
+    indent = " " * 8
+
+    def call(stage: int, suffix: str) -> str:
+        args = ", ".join([n + suffix for n in q + u])
+        return (f"{indent}xd{stage}, yd{stage}, {', '.join(f'a{stage}_{i}' for i in range(5))} = "
+                f"rolling_derivative({args}, tau1, tau2, parameters)")
+
+    def rates(stage: int, suffix: str) -> list[str]:
+        return [f"xd{stage}", f"yd{stage}", *(n + suffix for n in u)]
+
+    def advance(tag: str, factor: str, stage: int, suffix: str) -> list[str]:
+        lines = [f"{indent}{n}_{tag} = {n} + {factor} * {r}"
+                 for n, r in zip(q, rates(stage, suffix), strict=True)]
+        lines += [f"{indent}{r}_{tag} = {r} + {factor} * a{stage}_{i}" for i, r in enumerate(u)]
+        return lines
+
+    stage_suffix = {1: "", 2: "_2", 3: "_3", 4: "_4"}
+    lines = [
+        f"{decorator}def rolling_rk4_steps(state, tau1, tau2, h, count, parameters):",
+        '    """``count`` RK4 steps of ``h`` s from ``state`` = (q, u), torques held."""',
+        f"    {Q}, {U} = state",
+        "    half = 0.5 * h",
+        "    sixth = h / 6.0",
+        "    for _ in range(count):",
+        call(1, ""),
+        *advance("2", "half", 1, ""),
+        call(2, "_2"),
+        *advance("3", "half", 2, "_2"),
+        call(3, "_3"),
+        *advance("4", "h", 3, "_3"),
+        call(4, "_4"),
+    ]
+    for k, n in enumerate(q):
+        r = [rates(s, stage_suffix[s])[k] for s in (1, 2, 3, 4)]
+        lines.append(f"{indent}{n} += sixth * ({r[0]} + 2.0 * ({r[1]} + {r[2]}) + {r[3]})")
+    for i, n in enumerate(u):
+        lines.append(f"{indent}{n} += sixth * (a1_{i} + 2.0 * (a2_{i} + a3_{i}) + a4_{i})")
+    lines.append(f"    return ({Q}, {U})")
+    return "\n".join(lines)
+
+
+def generate() -> dict[str, str]:
+    eq = d.embedded()
+    header = [
+        "# Generated by tools/generate_rolling.py from rrrobot_sim.derive.rolling. Do not edit:",
+        "# change the derivation or the generator and regenerate; test_generated_rolling.py checks.",
+        "# ruff: noqa",
+        "# mypy: ignore-errors",
+    ]
+    python = [*header, "from math import cos, sin", "", "", emit(eq, "")]
+    numba = [*header, "# The same code as _generated_rolling.py, compiled: the simulator's hot path.",
+             "from math import cos, sin", "", "from numba import njit", "", "",
+             emit(eq, "@njit(cache=True)\n")]
+    return {"python": "\n".join(python) + "\n", "numba": "\n".join(numba) + "\n"}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--check", action="store_true", help="fail if the committed files differ")
+    parser.add_argument("--write", action="store_true", help="write the generated modules")
+    args = parser.parse_args()
+    code = generate()
+    if args.check:
+        stale = [str(path) for key, path in OUTPUTS.items()
+                 if not path.exists() or path.read_text() != code[key]]
+        for path in stale:
+            print(f"{path} is stale: run tools/generate_rolling.py --write", file=sys.stderr)
+        return 1 if stale else 0
+    if args.write:
+        for key, path in OUTPUTS.items():
+            path.write_text(code[key])
+    else:
+        sys.stdout.write(code["python"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
