@@ -1,0 +1,353 @@
+"""The rolling model: the robot on its round hull, rolling without slip on the floor.
+
+Conventions are DESIGN.md's ("The rolling model"). The state is (q, u) with
+q = (x, y, roll, pitch, yaw, phi1, phi2) and the independent speeds
+u = (roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate); x and y follow from the
+rolling constraint v_B = omega x (R e_z). The equations M(q) u_dot = F(q, u, tau) are
+Kane's, derived in ``rrrobot_sim.derive.rolling`` and emitted by ``tools/generate_rolling.py``
+twice: as pure Python (``_generated_rolling``, the readable reference) and compiled with
+numba (``_generated_rolling_numba``, the integrator's hot path: about 60x faster).
+
+Besides the dynamics, this module watches the model's assumptions (:class:`ContactWatch`):
+the floor must push (no lift-off), the hull's rim must stay off the floor (tilt < 90 deg),
+the legs must stay above the floor, and the friction the rolling needs is compared with the
+floor's ``friction_coefficient``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from rrrobot_sim import _generated_rolling as reference
+from rrrobot_sim.parameters import ParameterError, RobotParameters
+
+COORDINATES = ("x", "y", "roll", "pitch", "yaw", "phi1", "phi2")
+SPEEDS = ("roll_rate", "pitch_rate", "yaw_rate", "phi1_rate", "phi2_rate")
+STATE_SIZE = len(COORDINATES) + len(SPEEDS)
+HEMISPHERE_COM_DEPTH = 3.0 / 8.0
+"""Depth of a solid hemisphere's centre of mass below its flat face, in radii."""
+HEMISPHERE_INERTIA = (83.0 / 320.0, 83.0 / 320.0, 2.0 / 5.0)
+"""A solid hemisphere's inertia about its centre of mass, in units of m R^2 (x, y, z)."""
+
+State = tuple[float, ...]
+"""(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate)."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class RollingParameters:
+    """The rolling model's parameters on top of the point masses.
+
+    Attributes
+    ----------
+    robot:
+        Point masses, geometry, roll and yaw damping.
+    hull_radius:
+        R, radius of the spherical underside centred at B, m (None: the hip offset b).
+    hull_mass:
+        m_h, kg.
+    hull_com_depth:
+        d_h, depth of the hull's centre of mass below B, m (None: 3R/8, a solid hemisphere).
+    hull_inertia:
+        (Ixx, Iyy, Izz) about the hull's centre of mass in base_link axes, kg m^2
+        (None: a solid hemisphere's, (83/320, 83/320, 2/5) m_h R^2).
+    gravity:
+        g, m/s^2, along -z.
+    pitch_damping:
+        Viscous torque about the body y axis per body pitch rate, N m s/rad.
+    friction_coefficient:
+        The floor's static friction coefficient; rolling needing more is warned about.
+    """
+
+    robot: RobotParameters = field(default_factory=RobotParameters)
+    hull_radius: float | None = None
+    hull_mass: float = 1.0
+    hull_com_depth: float | None = None
+    hull_inertia: tuple[float, float, float] | None = None
+    gravity: float = 9.81
+    pitch_damping: float = 0.0
+    friction_coefficient: float = 0.5
+
+    def __post_init__(self) -> None:
+        radius = self.robot.hip_offset if self.hull_radius is None else self.hull_radius
+        depth = HEMISPHERE_COM_DEPTH * radius if self.hull_com_depth is None else self.hull_com_depth
+        inertia = (tuple(k * self.hull_mass * radius**2 for k in HEMISPHERE_INERTIA)
+                   if self.hull_inertia is None else tuple(self.hull_inertia))
+        # Frozen, but the defaults depend on other fields: resolve them once, here.
+        object.__setattr__(self, "hull_radius", radius)
+        object.__setattr__(self, "hull_com_depth", depth)
+        object.__setattr__(self, "hull_inertia", inertia)
+        values = {"hull_radius": radius, "hull_mass": self.hull_mass, "hull_com_depth": depth,
+                  "gravity": self.gravity, "pitch_damping": self.pitch_damping,
+                  "friction_coefficient": self.friction_coefficient}
+        for name, value in values.items():
+            if not math.isfinite(value):
+                raise ParameterError(f"{name} must be a finite number, got {value!r}")
+        for name in ("hull_radius", "hull_mass", "gravity", "friction_coefficient"):
+            if values[name] <= 0.0:
+                raise ParameterError(f"{name} must be > 0, got {values[name]}")
+        if self.pitch_damping < 0.0:
+            raise ParameterError(f"pitch_damping must be >= 0, got {self.pitch_damping}")
+        if not abs(depth) < radius:
+            raise ParameterError(f"hull_com_depth must lie inside the hull (|d| < {radius:g} m), "
+                                 f"got {depth}")
+        if len(inertia) != 3 or not all(math.isfinite(i) and i > 0.0 for i in inertia):
+            raise ParameterError(f"hull_inertia must be three positive numbers, got {inertia}")
+        ixx, iyy, izz = inertia
+        if ixx + iyy < izz or iyy + izz < ixx or izz + ixx < iyy:
+            raise ParameterError(f"hull_inertia {inertia} violates the triangle inequality")
+
+    @property
+    def radius(self) -> float:
+        """R, m (resolved)."""
+        assert self.hull_radius is not None
+        return self.hull_radius
+
+    @property
+    def generated(self) -> tuple[float, ...]:
+        """The ``parameters`` tuple of the generated code (see rrrobot_sim.derive.rolling)."""
+        p = self.robot
+        assert self.hull_com_depth is not None and self.hull_inertia is not None
+        return (p.body_mass, p.leg_mass, p.leg_length, p.hip_offset, self.radius, self.hull_mass,
+                self.hull_com_depth, *self.hull_inertia, self.gravity,
+                p.roll_damping, self.pitch_damping, p.yaw_damping)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> RollingParameters:
+        """From the simulator's ROS parameters; 0 / empty mean the derived defaults."""
+        inertia = values["hull_inertia"]
+        return cls(
+            robot=RobotParameters.from_values(values),
+            hull_radius=float(values["hull_radius"]) or None,
+            hull_mass=float(values["hull_mass"]),
+            hull_com_depth=float(values["hull_com_depth"]) or None,
+            hull_inertia=(float(inertia[0]), float(inertia[1]), float(inertia[2])) if inertia else None,
+            gravity=float(values["gravity"]),
+            pitch_damping=float(values["pitch_damping"]),
+            friction_coefficient=float(values["friction_coefficient"]),
+        )
+
+
+def _compiled() -> Any:
+    # numba compiles (or loads its cache) on first use: only runs of this model pay for it.
+    from rrrobot_sim import _generated_rolling_numba
+
+    return _generated_rolling_numba
+
+
+class RollingModel:
+    """The rolling model with fixed parameters.
+
+    Parameters
+    ----------
+    parameters:
+        Masses, geometry, damping, gravity and friction.
+    compiled:
+        Integrate with the numba kernel (default) or the pure-Python reference.
+    """
+
+    name = "rolling"
+    coordinates = COORDINATES
+    speeds = SPEEDS
+
+    def __init__(self, parameters: RollingParameters | None = None, *, compiled: bool = True) -> None:
+        self.parameters = parameters or RollingParameters()
+        self._p = self.parameters.generated
+        kernel = _compiled() if compiled else reference
+        self._rk4: Callable[..., State] = kernel.rolling_rk4_steps
+        self._derivative: Callable[..., State] = kernel.rolling_derivative
+
+    def rk4_steps(self, state: Sequence[float], tau1: float, tau2: float, h: float, count: int) -> State:
+        """The state after ``count`` RK4 steps of ``h`` s with the torques held, N m."""
+        return tuple(self._rk4(tuple(float(v) for v in state), float(tau1), float(tau2),
+                               float(h), int(count), self._p))
+
+    def derivative(self, state: Sequence[float], tau1: float, tau2: float) -> State:
+        """(x_dot, y_dot, u_dot) at ``state``: m/s, then rad/s^2."""
+        return tuple(self._derivative(*(float(v) for v in state), float(tau1), float(tau2), self._p))
+
+    def rest_state(self, legs: tuple[float, float], pitch: float | None = None) -> State:
+        """At rest at the origin, level in roll and yaw, pitch at the static equilibrium."""
+        if pitch is None:
+            pitch = self.equilibrium_pitch(legs)
+        return (0.0, 0.0, 0.0, pitch, 0.0, legs[0], legs[1], 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    def mass_moment(self, legs: tuple[float, float]) -> tuple[float, float, float]:
+        """c = sum m r over every mass in base_link for this leg pose, kg m."""
+        p = self.parameters
+        r = p.robot
+        assert p.hull_com_depth is not None
+        cx = r.leg_mass * r.leg_length * (math.cos(legs[0]) + math.cos(legs[1]))
+        cz = r.leg_mass * r.leg_length * (math.sin(legs[0]) + math.sin(legs[1])) - p.hull_mass * p.hull_com_depth
+        return (cx, 0.0, cz)
+
+    def equilibrium_pitch(self, legs: tuple[float, float]) -> float:
+        """atan2(c_x, -c_z): the pitch that puts the centre of mass straight below B, rad."""
+        cx, _, cz = self.mass_moment(legs)
+        return math.atan2(cx, -cz)
+
+    # -- quantities for outputs, diagnostics and tests ------------------------------------------
+
+    def energy(self, state: Sequence[float]) -> tuple[float, float]:
+        """(kinetic, potential) energy, J."""
+        kinetic, potential = reference.rolling_energy(*state, self._p)
+        return float(kinetic), float(potential)
+
+    def contact_force(self, state: Sequence[float], tau1: float, tau2: float) -> tuple[float, float, float]:
+        """The floor's force on the robot in base_link, N."""
+        accelerations = self.derivative(state, tau1, tau2)[2:]
+        fx, fy, fz = reference.rolling_contact_force(*state, *accelerations, self._p)
+        return float(fx), float(fy), float(fz)
+
+    def body_angular_velocity(self, state: Sequence[float]) -> tuple[float, float, float]:
+        """omega in base_link, rad/s."""
+        return body_angular_velocity(state[2], state[3], state[7], state[8], state[9])
+
+    def velocity(self, state: Sequence[float]) -> tuple[float, float]:
+        """(x_dot, y_dot) of B in the world, m/s: the rolling constraint."""
+        wx, wy, _ = world_angular_velocity(*state[2:5], *state[7:10])
+        radius = self.parameters.radius
+        return (radius * wy, -radius * wx)
+
+    def specific_force(self, state: Sequence[float], tau1: float, tau2: float) -> tuple[float, float, float]:
+        """What an accelerometer at B reads in base_link, R^T (a_B + g e_z), m/s^2.
+
+        a_B = alpha x (R e_z) (the constraint differentiated), alpha the world angular
+        acceleration; at rest and level this is (0, 0, +g).
+        """
+        roll, pitch, yaw = state[2:5]
+        roll_rate, pitch_rate, yaw_rate = state[7:10]
+        roll_acc, pitch_acc, _ = self.derivative(state, tau1, tau2)[2:5]
+        cp, sp, cy, sy = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+        alpha_x = (roll_acc * cp * cy - roll_rate * pitch_rate * sp * cy - roll_rate * yaw_rate * cp * sy
+                   - pitch_acc * sy - pitch_rate * yaw_rate * cy)
+        alpha_y = (roll_acc * cp * sy - roll_rate * pitch_rate * sp * sy + roll_rate * yaw_rate * cp * cy
+                   + pitch_acc * cy - pitch_rate * yaw_rate * sy)
+        radius = self.parameters.radius
+        world = (radius * alpha_y, -radius * alpha_x, self.parameters.gravity)
+        return rotate_to_body(roll, pitch, yaw, world)
+
+    def leg_clearance(self, state: Sequence[float]) -> tuple[float, float]:
+        """Height of each leg mass above the floor, m."""
+        roll, pitch = state[2], state[3]
+        up = up_in_body(roll, pitch)
+        r = self.parameters.robot
+        heights = []
+        for phi, side in ((state[5], 1.0), (state[6], -1.0)):
+            point = (r.leg_length * math.cos(phi), side * r.hip_offset, r.leg_length * math.sin(phi))
+            heights.append(self.parameters.radius + sum(a * b for a, b in zip(up, point, strict=True)))
+        return (heights[0], heights[1])
+
+    def rest_equivalent_position(self, state: Sequence[float], reference_pitch: float) -> tuple[float, float]:
+        """Where B would be after rolling back, to first order, to roll 0 and ``reference_pitch``.
+
+        x - R[(p - p0) cos(yaw) + roll sin(yaw) cos(p)], y - R[(p - p0) sin(yaw) - roll cos(yaw) cos(p)]:
+        the reversible rocking stripped from the net locomotion, m.
+        """
+        x, y, roll, pitch, yaw = state[:5]
+        radius = self.parameters.radius
+        dp = pitch - reference_pitch
+        return (x - radius * (dp * math.cos(yaw) + roll * math.sin(yaw) * math.cos(pitch)),
+                y - radius * (dp * math.sin(yaw) - roll * math.cos(yaw) * math.cos(pitch)))
+
+
+def body_angular_velocity(roll: float, pitch: float, roll_rate: float, pitch_rate: float,
+                          yaw_rate: float) -> tuple[float, float, float]:
+    """Angular velocity of R = Rz(yaw) Ry(pitch) Rx(roll) in base_link, rad/s."""
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    return (roll_rate - yaw_rate * sp, pitch_rate * cr + yaw_rate * sr * cp,
+            -pitch_rate * sr + yaw_rate * cr * cp)
+
+
+def world_angular_velocity(roll: float, pitch: float, yaw: float, roll_rate: float, pitch_rate: float,
+                           yaw_rate: float) -> tuple[float, float, float]:
+    """Angular velocity of R in world axes, rad/s."""
+    cp, sp, cy, sy = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    return (roll_rate * cp * cy - pitch_rate * sy, roll_rate * cp * sy + pitch_rate * cy,
+            yaw_rate - roll_rate * sp)
+
+
+def up_in_body(roll: float, pitch: float) -> tuple[float, float, float]:
+    """R^T e_z, the world vertical in base_link."""
+    cp = math.cos(pitch)
+    return (-math.sin(pitch), math.sin(roll) * cp, math.cos(roll) * cp)
+
+
+def tilt(roll: float, pitch: float) -> float:
+    """Angle between the body z axis and the vertical, rad; the hull's rim touches at pi/2."""
+    return math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
+
+
+def rotate_to_body(roll: float, pitch: float, yaw: float, v: Sequence[float]) -> tuple[float, float, float]:
+    """R^T v for a world vector v."""
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    # Undo yaw, then pitch, then roll.
+    a = (cy * v[0] + sy * v[1], -sy * v[0] + cy * v[1], v[2])
+    b = (cp * a[0] - sp * a[2], a[1], sp * a[0] + cp * a[2])
+    return (b[0], cr * b[1] + sr * b[2], -sr * b[1] + cr * b[2])
+
+
+class AssumptionViolation(RuntimeError):
+    """The rolling model no longer describes the robot: lift-off, tip-over, a leg in the floor."""
+
+
+@dataclass(frozen=True)
+class ContactReport:
+    """The model's assumptions at one instant (SI units).
+
+    ``friction_ratio`` is |F_t| / F_n, what the no-slip rolling asks of the floor;
+    ``tilt`` the angle of the body z axis from the vertical; ``clearance`` each leg mass's
+    height above the floor.
+    """
+
+    time: float
+    normal_force: float
+    friction_ratio: float
+    tilt: float
+    clearance: tuple[float, float]
+    friction_exceeded: bool
+
+
+class ContactWatch:
+    """Checks each state against the model's assumptions; the node and the offline run share it.
+
+    :meth:`check` raises :class:`AssumptionViolation` (saying which and when) for lift-off,
+    a tilt reaching the rim, or a leg mass at or below the floor; a friction need above
+    ``friction_coefficient`` is only flagged (the run goes on, the caller warns once per
+    episode). ``worst_friction_ratio`` keeps the largest ratio seen.
+    """
+
+    def __init__(self, model: RollingModel) -> None:
+        self.model = model
+        self.worst_friction_ratio = 0.0
+        self.friction_warnings = 0
+        self._exceeding = False
+
+    def check(self, time: float, state: Sequence[float], tau1: float, tau2: float) -> ContactReport:
+        fx, fy, fz = self.model.contact_force(state, tau1, tau2)
+        up = up_in_body(state[2], state[3])
+        normal = fx * up[0] + fy * up[1] + fz * up[2]
+        tangential = math.sqrt(max(0.0, fx * fx + fy * fy + fz * fz - normal * normal))
+        angle = tilt(state[2], state[3])
+        clearance = self.model.leg_clearance(state)
+        if not normal > 0.0:
+            raise AssumptionViolation(f"lift-off at t = {time:.3f} s: the floor would have to pull "
+                                      f"(normal force {normal:.3g} N)")
+        if angle >= math.pi / 2:
+            raise AssumptionViolation(f"tip-over at t = {time:.3f} s: tilt {math.degrees(angle):.1f} deg "
+                                      "puts the hull's rim on the floor")
+        low = min(range(2), key=lambda k: clearance[k])
+        if clearance[low] <= 0.0:
+            raise AssumptionViolation(f"leg {low + 1} through the floor at t = {time:.3f} s "
+                                      f"(its mass {-clearance[low] * 1e3:.1f} mm below)")
+        ratio = tangential / normal
+        self.worst_friction_ratio = max(self.worst_friction_ratio, ratio)
+        exceeded = ratio > self.model.parameters.friction_coefficient
+        if exceeded and not self._exceeding:
+            self.friction_warnings += 1
+        self._exceeding = exceeded
+        return ContactReport(time=time, normal_force=normal, friction_ratio=ratio, tilt=angle,
+                             clearance=clearance, friction_exceeded=exceeded)
