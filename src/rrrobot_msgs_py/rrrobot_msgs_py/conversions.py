@@ -16,11 +16,13 @@ SIMULATED_SENSOR_VARIANCE = 1e-12
 """Variance reported for exact simulated measurements: tiny, but not 0 (0 means unknown)."""
 
 
-def quaternion(roll: float, yaw: float) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of R = Rz(yaw) Rx(roll)."""
+def quaternion(roll: float, yaw: float, pitch: float = 0.0) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll) (pitch is 0 in the pinned models)."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (sr * cy, sr * sy, cr * sy, cr * cy)
+    return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
 
 def roll_yaw_from_quaternion(q: Sequence[float]) -> tuple[float, float]:
@@ -61,11 +63,16 @@ def joint_state(
     yaw: float,
     roll_rate: float,
     yaw_rate: float,
+    pitch: float = 0.0,
+    pitch_rate: float = 0.0,
 ) -> JointStateMsg:
     """Legs first, then the model's passive body joints (effort 0: they are not driven)."""
     body = names.BODY_JOINTS[model]
-    body_position = (roll, yaw) if model == "roll_yaw" else (yaw,)
-    body_rate = (roll_rate, yaw_rate) if model == "roll_yaw" else (yaw_rate,)
+    body_position, body_rate = {
+        "yaw": ((yaw,), (yaw_rate,)),
+        "roll_yaw": ((roll, yaw), (roll_rate, yaw_rate)),
+        "rolling": ((roll, pitch, yaw), (roll_rate, pitch_rate, yaw_rate)),
+    }[model]
     return JointStateMsg(
         stamp_ns=stamp_ns,
         name=names.LEG_JOINTS + body,
@@ -77,14 +84,19 @@ def joint_state(
 
 
 def imu(stamp_ns: int, roll: float, yaw: float, angular_velocity: Sequence[float],
-        frame_id: str = names.BASE_FRAME) -> ImuMsg:
-    """Orientation and body rates known (simulated, exact); linear acceleration not provided."""
+        frame_id: str = names.BASE_FRAME, *, pitch: float = 0.0,
+        specific_force: Sequence[float] | None = None) -> ImuMsg:
+    """Orientation and body rates known (simulated, exact); the specific force where the model
+    has one (the rolling model: +g on z at rest and level), otherwise flagged not provided."""
     cov = _diagonal([SIMULATED_SENSOR_VARIANCE] * 3)
+    accel = (0.0, 0.0, 0.0) if specific_force is None else (
+        specific_force[0], specific_force[1], specific_force[2])
     return ImuMsg(
-        stamp_ns=stamp_ns, frame_id=frame_id, orientation=quaternion(roll, yaw),
+        stamp_ns=stamp_ns, frame_id=frame_id, orientation=quaternion(roll, yaw, pitch),
         angular_velocity=(angular_velocity[0], angular_velocity[1], angular_velocity[2]),
         orientation_covariance=cov, angular_velocity_covariance=cov,
-        linear_acceleration=(0.0, 0.0, 0.0), linear_acceleration_covariance=UNKNOWN_COVARIANCE,
+        linear_acceleration=accel,
+        linear_acceleration_covariance=UNKNOWN_COVARIANCE if specific_force is None else cov,
     )
 
 
@@ -127,4 +139,27 @@ def odometry(
         position=(x, y, 0.0), orientation=quaternion(roll, yaw), pose_covariance=pose_cov,
         linear=linear, angular=(angular_velocity[0], angular_velocity[1], angular_velocity[2]),
         twist_covariance=twist_cov,
+    )
+
+
+def ground_truth(
+    stamp_ns: int,
+    position: Sequence[float],
+    roll: float,
+    pitch: float,
+    yaw: float,
+    linear: Sequence[float],
+    angular_velocity: Sequence[float],
+) -> OdometryMsg:
+    """``ground_truth``: B's true pose in ``world`` and its twist in ``base_link`` (REP-105).
+
+    ``linear`` is B's velocity already in base_link axes; the covariances are the exact
+    simulation's (tiny, never zero).
+    """
+    cov = _diagonal([SIMULATED_SENSOR_VARIANCE] * 6)
+    return OdometryMsg(
+        stamp_ns=stamp_ns, frame_id=names.WORLD_FRAME, child_frame_id=names.BASE_FRAME,
+        position=(position[0], position[1], position[2]), orientation=quaternion(roll, yaw, pitch),
+        pose_covariance=cov, linear=(linear[0], linear[1], linear[2]),
+        angular=(angular_velocity[0], angular_velocity[1], angular_velocity[2]), twist_covariance=cov,
     )

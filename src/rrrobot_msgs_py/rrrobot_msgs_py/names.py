@@ -18,14 +18,19 @@ ODOM = "odom"
 GROUND_TRUTH = "ground_truth"
 
 LEG_JOINTS = ("leg1_joint", "leg2_joint")
-BODY_JOINTS = {"yaw": ("body_yaw_joint",), "roll_yaw": ("body_roll_joint", "body_yaw_joint")}
+BODY_JOINTS = {"yaw": ("body_yaw_joint",), "roll_yaw": ("body_roll_joint", "body_yaw_joint"),
+               "rolling": ("body_roll_joint", "body_pitch_joint", "body_yaw_joint")}
 """Passive body joints each model appends to ``joint_states`` after the legs."""
 
-MODEL_NAMES = ("yaw", "roll_yaw")
+MODEL_NAMES = ("yaw", "roll_yaw", "rolling")
+PINNED_MODELS = ("yaw", "roll_yaw")
+"""The models whose body centre B is fixed: they have no position, hence no ground truth."""
 GAIT_NAMES = ("yaw_bracket", "gait1", "gait1_prime", "gait2", "gait2_prime", "gait3",
               "translate", "hold", "manual")
 
 ODOM_FRAME = "odom"
+WORLD_FRAME = "world"
+"""The rolling model's ground-truth frame; it coincides with ``odom`` at t = 0."""
 BASE_FRAME = "base_link"
 
 TOPIC_TYPES = {

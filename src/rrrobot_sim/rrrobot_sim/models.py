@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rrrobot_msgs_py.names import MODEL_NAMES
+from rrrobot_msgs_py.names import PINNED_MODELS
 from rrrobot_sim import _generated_dynamics as gen
 from rrrobot_sim.parameters import ParameterError, RobotParameters
 
@@ -55,8 +55,8 @@ _SPECS = {
         gen.roll_yaw_acceleration_function, gen.roll_yaw_rk4_function,
     ),
 }
-if set(_SPECS) != set(MODEL_NAMES):
-    raise ImportError("rrrobot_sim models and the contract's MODEL_NAMES disagree")
+if set(_SPECS) != set(PINNED_MODELS):
+    raise ImportError("rrrobot_sim models and the contract's PINNED_MODELS disagree")
 
 
 class Model:
@@ -72,7 +72,7 @@ class Model:
 
     def __init__(self, name: str, parameters: RobotParameters | None = None) -> None:
         if name not in _SPECS:
-            raise ParameterError(f"unknown model {name!r}; valid models: {', '.join(MODEL_NAMES)}")
+            raise ParameterError(f"unknown model {name!r}; valid models: {', '.join(PINNED_MODELS)}")
         self.spec = _SPECS[name]
         self.name = name
         self.parameters = parameters or RobotParameters()

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rrrobot_msgs_py.conversions import quaternion, roll_yaw_from_quaternion
-from rrrobot_msgs_py.names import MODEL_NAMES
+from rrrobot_msgs_py.names import PINNED_MODELS
 from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model, body_angular_velocity
 from rrrobot_sim.parameters import ParameterError, RobotParameters
@@ -56,7 +56,7 @@ def random_state(model: Model) -> tuple[np.ndarray, np.ndarray]:
     return RNG.uniform(-math.pi, math.pi, model.dof), RNG.uniform(-3, 3, model.dof)
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_mass_matrix_matches_point_mass_jacobians(name: str) -> None:
     model = Model(name)
     for _ in range(20):
@@ -65,7 +65,7 @@ def test_mass_matrix_matches_point_mass_jacobians(name: str) -> None:
                                    rtol=1e-7, atol=1e-10)
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_mass_matrix_symmetric_positive_definite(name: str) -> None:
     model = Model(name)
     for roll in np.linspace(-0.5, 0.5, 5):
@@ -77,7 +77,7 @@ def test_mass_matrix_symmetric_positive_definite(name: str) -> None:
                 assert np.linalg.eigvalsh(mass).min() > 1e-4
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_leg_block_is_constant_leg_inertia(name: str) -> None:
     """The generated acceleration relies on M[legs, legs] = m_l l^2 I."""
     model = Model(name)
@@ -87,7 +87,7 @@ def test_leg_block_is_constant_leg_inertia(name: str) -> None:
                                    model.parameters.leg_inertia * np.eye(2), rtol=1e-14)
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_bias_equals_christoffel_terms_of_mass_matrix(name: str) -> None:
     """h_i = sum_jk (dM_ij/dq_k - 1/2 dM_jk/dq_i) qd_j qd_k, derivatives by central differences."""
     model = Model(name)
@@ -104,7 +104,7 @@ def test_bias_equals_christoffel_terms_of_mass_matrix(name: str) -> None:
         np.testing.assert_allclose(model.bias(q, qd), expected, rtol=1e-6, atol=1e-9)
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_fast_acceleration_solves_the_equations_of_motion(name: str) -> None:
     params = RobotParameters(roll_damping=0.7, yaw_damping=0.4)
     model = Model(name, params)
@@ -125,7 +125,7 @@ def free_run(model: Model, seconds: float, torques: tuple[float, float] = (0.0, 
     return sim, states
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_energy_conserved_without_torque_or_damping(name: str) -> None:
     model = Model(name)
     _, states = free_run(model, 10.0)
@@ -134,7 +134,7 @@ def test_energy_conserved_without_torque_or_damping(name: str) -> None:
     np.testing.assert_allclose(energies, energies[0], rtol=1e-8)
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_yaw_momentum_conserved_even_with_leg_torques(name: str) -> None:
     """Leg torques are internal and yaw is cyclic: p_yaw stays at its value (zero at rest)."""
     model = Model(name)
