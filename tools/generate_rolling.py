@@ -151,7 +151,12 @@ def emit(eq: d.Embedded, decorator: str) -> str:
 
 
 def emit_rk4(decorator: str) -> str:
-    """Unrolled fixed-step RK4 over scalars, with q_dot = (x_dot, y_dot, u) and u_dot."""
+    """Unrolled fixed-step RK4 over scalars, with q_dot = (x_dot, y_dot, u) and u_dot.
+
+    The legs are driven as in the other models (tools/generate_dynamics.py, and
+    rrrobot_sim.actuator.LegDrive): the command within the motor's torque-speed band at the
+    step's starting leg speed, less joint friction, held over the step.
+    """
     q = Q.split(", ")
     u = U.split(", ")
     indent = " " * 8
@@ -159,7 +164,7 @@ def emit_rk4(decorator: str) -> str:
     def call(stage: int, suffix: str) -> str:
         args = ", ".join([n + suffix for n in q + u])
         return (f"{indent}xd{stage}, yd{stage}, {', '.join(f'a{stage}_{i}' for i in range(5))} = "
-                f"rolling_derivative({args}, tau1, tau2, parameters)")
+                f"rolling_derivative({args}, t1, t2, parameters)")
 
     def rates(stage: int, suffix: str) -> list[str]:
         return [f"xd{stage}", f"yd{stage}", *(n + suffix for n in u)]
@@ -170,14 +175,40 @@ def emit_rk4(decorator: str) -> str:
         lines += [f"{indent}{r}_{tag} = {r} + {factor} * a{stage}_{i}" for i, r in enumerate(u)]
         return lines
 
+    def drive(leg: int, rate: str) -> list[str]:
+        t = f"t{leg}"
+        return [
+            f"{indent}upper = torque_limit - slope * {rate}",
+            f"{indent}if upper > torque_limit:",
+            f"{indent}    upper = torque_limit",
+            f"{indent}lower = -torque_limit - slope * {rate}",
+            f"{indent}if lower < -torque_limit:",
+            f"{indent}    lower = -torque_limit",
+            f"{indent}{t} = tau{leg} if tau{leg} > lower else lower",
+            f"{indent}if {t} > upper:",
+            f"{indent}    {t} = upper",
+            f"{indent}delivered{leg} += {t}",
+            f"{indent}if coulomb:",
+            f"{indent}    {t} -= damping * {rate} + coulomb * tanh({rate} / smoothing)",
+            f"{indent}elif damping:",
+            f"{indent}    {t} -= damping * {rate}",
+        ]
+
     stage_suffix = {1: "", 2: "_2", 3: "_3", 4: "_4"}
     lines = [
-        f"{decorator}def rolling_rk4_steps(state, tau1, tau2, h, count, parameters):",
-        '    """``count`` RK4 steps of ``h`` s from ``state`` = (q, u), torques held."""',
+        f"{decorator}def rolling_rk4_steps(state, tau1, tau2, h, count, torque_limit, max_speed, damping,",
+        "                      coulomb, smoothing, parameters):",
+        '    """``count`` RK4 steps of ``h`` s from ``state`` = (q, u) with the leg commands held;',
+        '    returns the state and the sums of the delivered motor torques."""',
         f"    {Q}, {U} = state",
         "    half = 0.5 * h",
         "    sixth = h / 6.0",
+        "    slope = torque_limit / max_speed",
+        "    delivered1 = 0.0",
+        "    delivered2 = 0.0",
         "    for _ in range(count):",
+        *drive(1, "phi1_rate"),
+        *drive(2, "phi2_rate"),
         call(1, ""),
         *advance("2", "half", 1, ""),
         call(2, "_2"),
@@ -191,7 +222,7 @@ def emit_rk4(decorator: str) -> str:
         lines.append(f"{indent}{n} += sixth * ({r[0]} + 2.0 * ({r[1]} + {r[2]}) + {r[3]})")
     for i, n in enumerate(u):
         lines.append(f"{indent}{n} += sixth * (a1_{i} + 2.0 * (a2_{i} + a3_{i}) + a4_{i})")
-    lines.append(f"    return ({Q}, {U})")
+    lines.append(f"    return ({Q}, {U}), delivered1, delivered2")
     return "\n".join(lines)
 
 
@@ -203,9 +234,9 @@ def generate() -> dict[str, str]:
         "# ruff: noqa",
         "# mypy: ignore-errors",
     ]
-    python = [*header, "from math import cos, sin", "", "", emit(eq, "")]
+    python = [*header, "from math import cos, sin, tanh", "", "", emit(eq, "")]
     numba = [*header, "# The same code as _generated_rolling.py, compiled: the simulator's hot path.",
-             "from math import cos, sin", "", "from numba import njit", "", "",
+             "from math import cos, sin, tanh", "", "from numba import njit", "", "",
              emit(eq, "@njit(cache=True)\n")]
     return {"python": "\n".join(python) + "\n", "numba": "\n".join(numba) + "\n"}
 

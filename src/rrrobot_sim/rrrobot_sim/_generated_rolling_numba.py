@@ -3,7 +3,7 @@
 # ruff: noqa
 # mypy: ignore-errors
 # The same code as _generated_rolling.py, compiled: the simulator's hot path.
-from math import cos, sin
+from math import cos, sin, tanh
 
 from numba import njit
 
@@ -751,13 +751,46 @@ def rolling_energy(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, ya
 
 
 @njit(cache=True)
-def rolling_rk4_steps(state, tau1, tau2, h, count, parameters):
-    """``count`` RK4 steps of ``h`` s from ``state`` = (q, u), torques held."""
+def rolling_rk4_steps(state, tau1, tau2, h, count, torque_limit, max_speed, damping,
+                      coulomb, smoothing, parameters):
+    """``count`` RK4 steps of ``h`` s from ``state`` = (q, u) with the leg commands held;
+    returns the state and the sums of the delivered motor torques."""
     x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate = state
     half = 0.5 * h
     sixth = h / 6.0
+    slope = torque_limit / max_speed
+    delivered1 = 0.0
+    delivered2 = 0.0
     for _ in range(count):
-        xd1, yd1, a1_0, a1_1, a1_2, a1_3, a1_4 = rolling_derivative(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate, tau1, tau2, parameters)
+        upper = torque_limit - slope * phi1_rate
+        if upper > torque_limit:
+            upper = torque_limit
+        lower = -torque_limit - slope * phi1_rate
+        if lower < -torque_limit:
+            lower = -torque_limit
+        t1 = tau1 if tau1 > lower else lower
+        if t1 > upper:
+            t1 = upper
+        delivered1 += t1
+        if coulomb:
+            t1 -= damping * phi1_rate + coulomb * tanh(phi1_rate / smoothing)
+        elif damping:
+            t1 -= damping * phi1_rate
+        upper = torque_limit - slope * phi2_rate
+        if upper > torque_limit:
+            upper = torque_limit
+        lower = -torque_limit - slope * phi2_rate
+        if lower < -torque_limit:
+            lower = -torque_limit
+        t2 = tau2 if tau2 > lower else lower
+        if t2 > upper:
+            t2 = upper
+        delivered2 += t2
+        if coulomb:
+            t2 -= damping * phi2_rate + coulomb * tanh(phi2_rate / smoothing)
+        elif damping:
+            t2 -= damping * phi2_rate
+        xd1, yd1, a1_0, a1_1, a1_2, a1_3, a1_4 = rolling_derivative(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate, t1, t2, parameters)
         x_2 = x + half * xd1
         y_2 = y + half * yd1
         roll_2 = roll + half * roll_rate
@@ -770,7 +803,7 @@ def rolling_rk4_steps(state, tau1, tau2, h, count, parameters):
         yaw_rate_2 = yaw_rate + half * a1_2
         phi1_rate_2 = phi1_rate + half * a1_3
         phi2_rate_2 = phi2_rate + half * a1_4
-        xd2, yd2, a2_0, a2_1, a2_2, a2_3, a2_4 = rolling_derivative(x_2, y_2, roll_2, pitch_2, yaw_2, phi1_2, phi2_2, roll_rate_2, pitch_rate_2, yaw_rate_2, phi1_rate_2, phi2_rate_2, tau1, tau2, parameters)
+        xd2, yd2, a2_0, a2_1, a2_2, a2_3, a2_4 = rolling_derivative(x_2, y_2, roll_2, pitch_2, yaw_2, phi1_2, phi2_2, roll_rate_2, pitch_rate_2, yaw_rate_2, phi1_rate_2, phi2_rate_2, t1, t2, parameters)
         x_3 = x + half * xd2
         y_3 = y + half * yd2
         roll_3 = roll + half * roll_rate_2
@@ -783,7 +816,7 @@ def rolling_rk4_steps(state, tau1, tau2, h, count, parameters):
         yaw_rate_3 = yaw_rate + half * a2_2
         phi1_rate_3 = phi1_rate + half * a2_3
         phi2_rate_3 = phi2_rate + half * a2_4
-        xd3, yd3, a3_0, a3_1, a3_2, a3_3, a3_4 = rolling_derivative(x_3, y_3, roll_3, pitch_3, yaw_3, phi1_3, phi2_3, roll_rate_3, pitch_rate_3, yaw_rate_3, phi1_rate_3, phi2_rate_3, tau1, tau2, parameters)
+        xd3, yd3, a3_0, a3_1, a3_2, a3_3, a3_4 = rolling_derivative(x_3, y_3, roll_3, pitch_3, yaw_3, phi1_3, phi2_3, roll_rate_3, pitch_rate_3, yaw_rate_3, phi1_rate_3, phi2_rate_3, t1, t2, parameters)
         x_4 = x + h * xd3
         y_4 = y + h * yd3
         roll_4 = roll + h * roll_rate_3
@@ -796,7 +829,7 @@ def rolling_rk4_steps(state, tau1, tau2, h, count, parameters):
         yaw_rate_4 = yaw_rate + h * a3_2
         phi1_rate_4 = phi1_rate + h * a3_3
         phi2_rate_4 = phi2_rate + h * a3_4
-        xd4, yd4, a4_0, a4_1, a4_2, a4_3, a4_4 = rolling_derivative(x_4, y_4, roll_4, pitch_4, yaw_4, phi1_4, phi2_4, roll_rate_4, pitch_rate_4, yaw_rate_4, phi1_rate_4, phi2_rate_4, tau1, tau2, parameters)
+        xd4, yd4, a4_0, a4_1, a4_2, a4_3, a4_4 = rolling_derivative(x_4, y_4, roll_4, pitch_4, yaw_4, phi1_4, phi2_4, roll_rate_4, pitch_rate_4, yaw_rate_4, phi1_rate_4, phi2_rate_4, t1, t2, parameters)
         x += sixth * (xd1 + 2.0 * (xd2 + xd3) + xd4)
         y += sixth * (yd1 + 2.0 * (yd2 + yd3) + yd4)
         roll += sixth * (roll_rate + 2.0 * (roll_rate_2 + roll_rate_3) + roll_rate_4)
@@ -809,4 +842,4 @@ def rolling_rk4_steps(state, tau1, tau2, h, count, parameters):
         yaw_rate += sixth * (a1_2 + 2.0 * (a2_2 + a3_2) + a4_2)
         phi1_rate += sixth * (a1_3 + 2.0 * (a2_3 + a3_3) + a4_3)
         phi2_rate += sixth * (a1_4 + 2.0 * (a2_4 + a3_4) + a4_4)
-    return (x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate)
+    return (x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate), delivered1, delivered2

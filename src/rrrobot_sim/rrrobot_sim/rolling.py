@@ -32,6 +32,9 @@ HEMISPHERE_COM_DEPTH = 3.0 / 8.0
 HEMISPHERE_INERTIA = (83.0 / 320.0, 83.0 / 320.0, 2.0 / 5.0)
 """A solid hemisphere's inertia about its centre of mass, in units of m R^2 (x, y, z)."""
 
+IDEAL_DRIVE = (1e12, 1e12, 0.0, 0.0, 1.0)
+"""(torque_limit, max_speed, damping, coulomb, smoothing) of a drive that applies any command."""
+
 State = tuple[float, ...]
 """(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate)."""
 
@@ -100,6 +103,11 @@ class RollingParameters:
             raise ParameterError(f"hull_inertia {inertia} violates the triangle inequality")
 
     @property
+    def leg_inertia(self) -> float:
+        """m_l l^2, one leg about its hinge, kg m^2."""
+        return self.robot.leg_inertia
+
+    @property
     def radius(self) -> float:
         """R, m (resolved)."""
         assert self.hull_radius is not None
@@ -159,10 +167,20 @@ class RollingModel:
         self._rk4: Callable[..., State] = kernel.rolling_rk4_steps
         self._derivative: Callable[..., State] = kernel.rolling_derivative
 
-    def rk4_steps(self, state: Sequence[float], tau1: float, tau2: float, h: float, count: int) -> State:
-        """The state after ``count`` RK4 steps of ``h`` s with the torques held, N m."""
-        return tuple(self._rk4(tuple(float(v) for v in state), float(tau1), float(tau2),
-                               float(h), int(count), self._p))
+    def rk4_steps(self, state: Sequence[float], tau1: float, tau2: float, h: float, count: int,
+                  torque_limit: float, max_speed: float, damping: float, coulomb: float,
+                  smoothing: float) -> tuple[State, float, float]:
+        """``count`` RK4 steps of ``h`` s with the leg commands (N m) held, the legs driven as
+        in :class:`rrrobot_sim.actuator.LegDrive`: (state, sums of the delivered torques)."""
+        x, delivered1, delivered2 = self._rk4(
+            tuple(float(v) for v in state), float(tau1), float(tau2), float(h), int(count),
+            float(torque_limit), float(max_speed), float(damping), float(coulomb), float(smoothing),
+            self._p)
+        return tuple(x), float(delivered1), float(delivered2)
+
+    def integrate(self, state: Sequence[float], tau1: float, tau2: float, h: float, count: int) -> State:
+        """The state after ``count`` RK4 steps with the torques applied as given (ideal motors)."""
+        return self.rk4_steps(state, tau1, tau2, h, count, *IDEAL_DRIVE)[0]
 
     def derivative(self, state: Sequence[float], tau1: float, tau2: float) -> State:
         """(x_dot, y_dot, u_dot) at ``state``: m/s, then rad/s^2."""

@@ -100,9 +100,12 @@ def test_compiled_kernel_matches_reference() -> None:
     """numba and the pure-Python reference: the same code, the same numbers over a run."""
     fast, slow = RollingModel(DAMPED), RollingModel(DAMPED, compiled=False)
     a = b = random_state()
-    for k in range(50):
+    drive = (0.25, 10.0, 0.01, 0.01, 0.05)  # limit, no-load speed, friction: every branch runs
+    for k in range(200):
         tau = (0.3 * math.sin(0.1 * k), -0.2 * math.cos(0.13 * k))
-        a, b = fast.rk4_steps(a, *tau, 1e-3, 5), slow.rk4_steps(b, *tau, 1e-3, 5)
+        a, *sums_a = fast.rk4_steps(a, *tau, 1e-3, 5, *drive)
+        b, *sums_b = slow.rk4_steps(b, *tau, 1e-3, 5, *drive)
+        np.testing.assert_allclose(sums_a, sums_b, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
@@ -118,7 +121,7 @@ def test_energy_conserved_without_torque_or_damping(start: str) -> None:
     scale = energy - sum(model.energy(model.rest_state((-math.pi / 2, -math.pi / 2))))
     drift = 0.0
     for _ in range(100):  # 10 s
-        state = model.rk4_steps(state, 0.0, 0.0, 1e-3, 100)
+        state = model.integrate(state, 0.0, 0.0, 1e-3, 100)
         drift = max(drift, abs(sum(model.energy(state)) - energy))
     assert drift < 1e-8 * scale
     assert max(abs(v) for v in state[7:]) > 0.1  # it did move
@@ -149,7 +152,7 @@ def test_constraint_residual_at_integration_precision() -> None:
     h = 1e-3
     trajectory = [state]
     for _ in range(3000):
-        trajectory.append(model.rk4_steps(trajectory[-1], 0.05, -0.05, h, 1))
+        trajectory.append(model.integrate(trajectory[-1], 0.05, -0.05, h, 1))
     xy = np.array([s[:2] for s in trajectory])
     residual = 0.0
     for k in range(2, len(trajectory) - 2, 7):
