@@ -76,8 +76,9 @@ class RollingParameters:
     def __post_init__(self) -> None:
         radius = self.robot.hip_offset if self.hull_radius is None else self.hull_radius
         depth = HEMISPHERE_COM_DEPTH * radius if self.hull_com_depth is None else self.hull_com_depth
-        inertia = (tuple(k * self.hull_mass * radius**2 for k in HEMISPHERE_INERTIA)
-                   if self.hull_inertia is None else tuple(self.hull_inertia))
+        inertia: tuple[float, ...] = (
+            tuple(k * self.hull_mass * radius**2 for k in HEMISPHERE_INERTIA)
+            if self.hull_inertia is None else tuple(self.hull_inertia))
         # Frozen, but the defaults depend on other fields: resolve them once, here.
         object.__setattr__(self, "hull_radius", radius)
         object.__setattr__(self, "hull_com_depth", depth)
@@ -164,7 +165,7 @@ class RollingModel:
         self.parameters = parameters or RollingParameters()
         self._p = self.parameters.generated
         kernel = _compiled() if compiled else reference
-        self._rk4: Callable[..., State] = kernel.rolling_rk4_steps
+        self._rk4: Callable[..., tuple[State, float, float]] = kernel.rolling_rk4_steps
         self._derivative: Callable[..., State] = kernel.rolling_derivative
 
     def rk4_steps(self, state: Sequence[float], tau1: float, tau2: float, h: float, count: int,
@@ -198,7 +199,8 @@ class RollingModel:
         r = p.robot
         assert p.hull_com_depth is not None
         cx = r.leg_mass * r.leg_length * (math.cos(legs[0]) + math.cos(legs[1]))
-        cz = r.leg_mass * r.leg_length * (math.sin(legs[0]) + math.sin(legs[1])) - p.hull_mass * p.hull_com_depth
+        cz = (r.leg_mass * r.leg_length * (math.sin(legs[0]) + math.sin(legs[1]))
+              - p.hull_mass * p.hull_com_depth)
         return (cx, 0.0, cz)
 
     def equilibrium_pitch(self, legs: tuple[float, float]) -> float:
@@ -308,7 +310,7 @@ def rotate_to_body(roll: float, pitch: float, yaw: float, v: Sequence[float]) ->
     return (b[0], cr * b[1] + sr * b[2], -sr * b[1] + cr * b[2])
 
 
-class AssumptionViolation(RuntimeError):
+class AssumptionError(RuntimeError):
     """The rolling model no longer describes the robot: lift-off, tip-over, a leg in the floor."""
 
 
@@ -332,7 +334,7 @@ class ContactReport:
 class ContactWatch:
     """Checks each state against the model's assumptions; the node and the offline run share it.
 
-    :meth:`check` raises :class:`AssumptionViolation` (saying which and when) for lift-off,
+    :meth:`check` raises :class:`AssumptionError` (saying which and when) for lift-off,
     a tilt reaching the rim, or a leg mass at or below the floor; a friction need above
     ``friction_coefficient`` is only flagged (the run goes on, the caller warns once per
     episode). ``worst_friction_ratio`` keeps the largest ratio seen.
@@ -352,14 +354,14 @@ class ContactWatch:
         angle = tilt(state[2], state[3])
         clearance = self.model.leg_clearance(state)
         if not normal > 0.0:
-            raise AssumptionViolation(f"lift-off at t = {time:.3f} s: the floor would have to pull "
+            raise AssumptionError(f"lift-off at t = {time:.3f} s: the floor would have to pull "
                                       f"(normal force {normal:.3g} N)")
         if angle >= math.pi / 2:
-            raise AssumptionViolation(f"tip-over at t = {time:.3f} s: tilt {math.degrees(angle):.1f} deg "
+            raise AssumptionError(f"tip-over at t = {time:.3f} s: tilt {math.degrees(angle):.1f} deg "
                                       "puts the hull's rim on the floor")
         low = min(range(2), key=lambda k: clearance[k])
         if clearance[low] <= 0.0:
-            raise AssumptionViolation(f"leg {low + 1} through the floor at t = {time:.3f} s "
+            raise AssumptionError(f"leg {low + 1} through the floor at t = {time:.3f} s "
                                       f"(its mass {-clearance[low] * 1e3:.1f} mm below)")
         ratio = tangential / normal
         self.worst_friction_ratio = max(self.worst_friction_ratio, ratio)

@@ -11,7 +11,7 @@ import pytest
 
 from rrrobot_sim.parameters import ParameterError, RobotParameters
 from rrrobot_sim.rolling import (
-    AssumptionViolation,
+    AssumptionError,
     ContactWatch,
     RollingModel,
     RollingParameters,
@@ -135,11 +135,10 @@ def test_damping_dissipates_at_the_body_axis_rates() -> None:
         derivative = model.derivative(state, 0.0, 0.0)
         h = 1e-6
 
-        def energy_at(sign: float, s: tuple[float, ...] = state, dv: tuple[float, ...] = derivative) -> float:
-            rates = (*dv[:2], *s[7:12], *dv[2:])
-            return sum(model.energy(tuple(v + sign * h * r for v, r in zip(s, rates, strict=True))))
-
-        power = (energy_at(1.0) - energy_at(-1.0)) / (2 * h)
+        rates = (*derivative[:2], *state[7:12], *derivative[2:])
+        ahead, behind = (sum(model.energy(tuple(v + sign * h * r for v, r in zip(state, rates, strict=True))))
+                         for sign in (1.0, -1.0))
+        power = (ahead - behind) / (2 * h)
         omega = model.body_angular_velocity(state)
         expected = -(0.3 * omega[0] ** 2 + 0.2 * omega[1] ** 2 + 0.1 * omega[2] ** 2)
         assert power == pytest.approx(expected, rel=1e-6, abs=1e-9)
@@ -268,15 +267,15 @@ def test_watch_stops_on_lift_off_tip_over_and_leg_in_the_floor() -> None:
     total_weight = 9.81 * (3 * 3.0 + 2 * 0.2 + 1.0)
     assert report.normal_force == pytest.approx(total_weight)
     assert report.friction_ratio < 1e-12 and not report.friction_exceeded
-    with pytest.raises(AssumptionViolation, match=r"lift-off at t = 1\.250 s"):
+    with pytest.raises(AssumptionError, match=r"lift-off at t = 1\.250 s"):
         watch.check(1.25, model.rest_state((0.0, 0.0), pitch=0.0), -100.0, -100.0)
     tipped = (0.0, 0.0, 1.6, 0.0, 0.0, math.pi / 2, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0)
-    with pytest.raises(AssumptionViolation, match=r"tip-over at t = 2\.000 s"):
+    with pytest.raises(AssumptionError, match=r"tip-over at t = 2\.000 s"):
         watch.check(2.0, tipped, 0.0, 0.0)
     small = RollingModel(RollingParameters(robot=RobotParameters(leg_length=0.15), hull_radius=0.1,
                                            hull_com_depth=0.03))
     down = small.rest_state((-math.pi / 2, math.pi / 2), pitch=0.0)
-    with pytest.raises(AssumptionViolation, match=r"leg 1 through the floor at t = 3\.000 s"):
+    with pytest.raises(AssumptionError, match=r"leg 1 through the floor at t = 3\.000 s"):
         ContactWatch(small).check(3.0, down, 0.0, 0.0)
 
 
@@ -294,7 +293,8 @@ def test_body_angular_velocity_matches_the_rotation() -> None:
     for _ in range(5):
         r, p, y, dr, dp, dy = RNG.uniform(-1, 1, 6)
         h = 1e-6
-        rate = (rotation(r + h * dr, p + h * dp, y + h * dy) - rotation(r - h * dr, p - h * dp, y - h * dy)) / (2 * h)
+        ahead, behind = (rotation(r + k * dr, p + k * dp, y + k * dy) for k in (h, -h))
+        rate = (ahead - behind) / (2 * h)
         spin = rotation(r, p, y).T @ rate
         np.testing.assert_allclose(body_angular_velocity(r, p, dr, dp, dy),
                                    (spin[2, 1], spin[0, 2], spin[1, 0]), atol=1e-8)
