@@ -300,6 +300,20 @@ def test_body_angular_velocity_matches_the_rotation() -> None:
                                    (spin[2, 1], spin[0, 2], spin[1, 0]), atol=1e-8)
 
 
+def test_quaternion_with_pitch_is_the_rotation() -> None:
+    from rrrobot_msgs_py.conversions import quaternion, roll_yaw_from_quaternion
+
+    for _ in range(5):
+        roll, pitch, yaw = RNG.uniform(-1.2, 1.2, 3)
+        x, y, z, w = quaternion(roll, yaw, pitch)
+        matrix = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+        np.testing.assert_allclose(matrix, rotation(roll, pitch, yaw), atol=1e-15)
+        np.testing.assert_allclose(roll_yaw_from_quaternion((x, y, z, w)), (roll, yaw), atol=1e-14)
+
+
 @pytest.mark.parametrize(("changes", "message"), [
     ({"hull_mass": 0.0}, "hull_mass must be > 0"),
     ({"hull_com_depth": 0.5}, "inside the hull"),
