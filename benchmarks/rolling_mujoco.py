@@ -91,7 +91,7 @@ def euler_zyx(w: float, x: float, y: float, z: float) -> tuple[float, float, flo
     return roll, pitch, yaw
 
 
-def run_mujoco(cfg: RunConfig, timeconst: float, timestep: float) -> tuple[float, np.ndarray]:
+def run_mujoco(cfg: RunConfig, timeconst: float, timestep: float, seconds: float) -> tuple[float, np.ndarray]:
     """Wall seconds and the final (x, y, roll, pitch, yaw)."""
     import mujoco
 
@@ -111,7 +111,7 @@ def run_mujoco(cfg: RunConfig, timeconst: float, timestep: float) -> tuple[float
     mujoco.mj_forward(model, data)
     substeps = round(1.0 / (CONTROL_RATE * timestep))
     start = time.perf_counter()
-    for k in range(round(SIM_SECONDS * CONTROL_RATE)):
+    for k in range(round(seconds * CONTROL_RATE)):
         torques, _ = controller.command(k / CONTROL_RATE,
                                         (float(data.qpos[leg_q[0]]), float(data.qpos[leg_q[1]])),
                                         (float(data.qvel[leg_v[0]]), float(data.qvel[leg_v[1]])))
@@ -126,12 +126,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=SIM_SECONDS, help="sim seconds per run")
     args = parser.parse_args()
-    global SIM_SECONDS
-    SIM_SECONDS = args.seconds
+    seconds = args.seconds
     cfg = config()
-    ours = run_offline(cfg, SIM_SECONDS)
+    ours = run_offline(cfg, seconds)
     final = np.array([*ours.position[-1], ours.roll[-1], ours.pitch[-1], ours.yaw[-1]])
-    print(f"Gait 3, rolling, {SIM_SECONDS:.0f} s sim, kp 20, kd 0.4, PD at {CONTROL_RATE:.0f} Hz")
+    print(f"Gait 3, rolling, {seconds:.0f} s sim, kp 20, kd 0.4, PD at {CONTROL_RATE:.0f} Hz")
     print(f"ours: x {final[0] * 1e3:+.4f} mm, y {final[1] * 1e3:+.4f} mm, roll {final[2]:+.6f}, "
           f"pitch {final[3]:+.6f}, yaw {final[4]:+.6f} rad")
     try:
@@ -144,14 +143,14 @@ def main() -> None:
     walls = {}
     for timeconst, timestep in ((0.04, 1e-3), (0.02, 1e-3), (0.01, 1e-3), (0.005, 1e-3),
                                 (0.002, 1e-3), (0.001, 2.5e-4)):
-        wall, theirs = run_mujoco(cfg, timeconst, timestep)
+        wall, theirs = run_mujoco(cfg, timeconst, timestep, seconds)
         walls[(timeconst, timestep)] = wall
         print(f"{timeconst:14.3f} {timestep * 1e3:8.2f} {np.hypot(*(theirs[:2] - final[:2])) * 1e3:11.4f} "
               f"{abs(theirs[4] - final[4]):13.2e} {wall:9.2f}")
     mujoco_wall = walls[(0.002, 1e-3)]
-    print(f"speed, {SIM_SECONDS:.0f} s sim at 1 kHz: ours {ours.wall_seconds:.2f} s wall "
+    print(f"speed, {seconds:.0f} s sim at 1 kHz: ours {ours.wall_seconds:.2f} s wall "
           f"({ours.real_time_factor:.0f}x real time), MuJoCo (timeconst 0.002) {mujoco_wall:.2f} s "
-          f"({SIM_SECONDS / mujoco_wall:.0f}x); ours / MuJoCo speed {mujoco_wall / ours.wall_seconds:.2f}")
+          f"({seconds / mujoco_wall:.0f}x); ours / MuJoCo speed {mujoco_wall / ours.wall_seconds:.2f}")
 
 
 if __name__ == "__main__":
