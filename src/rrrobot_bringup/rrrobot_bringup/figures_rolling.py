@@ -94,6 +94,7 @@ def _paths_figure(results: dict[str, RunResult], path: Path) -> Path:
 def _attitude_figure(results: dict[str, RunResult], path: Path) -> Path:
     fig, axes = plt.subplots(3, 1, figsize=(9, 7.5), sharex=True)
     for label, r in results.items():
+        assert r.pitch is not None
         axes[0].plot(r.time, r.roll * 1e3, lw=0.5, label=label)
         axes[1].plot(r.time, (r.pitch - r.pitch[0]) * 1e3, lw=0.5, label=label)
         axes[2].plot(r.time, r.yaw * 1e3, lw=0.8, label=label)

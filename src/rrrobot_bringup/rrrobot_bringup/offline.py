@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rrrobot_bringup.config import RunConfig
+from rrrobot_estimator.unicycle import roll_yaw_rates
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits.gaits import GaitError
 from rrrobot_msgs_py import conversions, names
@@ -24,10 +25,13 @@ from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
 from rrrobot_msgs_py.timing import RateLimiter
 from rrrobot_sim import configure as sim_configure
+from rrrobot_sim import rolling
 from rrrobot_sim.simulation import NANOSECONDS, SimulationState
 
 RECORDED_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
                    names.GAIT_REFERENCE, names.ODOM)
+ROLLING_TOPICS = (names.GROUND_TRUTH,)
+"""Recorded too when the model has a position."""
 
 Progress = Callable[[float, float], None]
 """progress(sim_seconds_done, sim_seconds_total)."""
@@ -38,7 +42,9 @@ class RunResult:
     """Samples of one run, one row per lockstep step (SI units).
 
     ``legs``, ``leg_rates``, ``reference``, ``torque`` have two columns (leg 1, leg 2);
-    ``odom`` has columns x, y (m).
+    ``odom`` has columns x, y (m). The rolling model adds ``pitch``, ``position`` (B's true
+    x, y in ``world``, m) and the peak friction need |F_t|/F_n with the number of episodes
+    above ``friction_coefficient``; the pinned models leave them None / NaN / 0.
     """
 
     config: RunConfig
@@ -51,6 +57,21 @@ class RunResult:
     torque: NDArray[np.float64]
     odom: NDArray[np.float64]
     wall_seconds: float
+    pitch: NDArray[np.float64] | None = None
+    position: NDArray[np.float64] | None = None
+    peak_friction_ratio: float = float("nan")
+    friction_warnings: int = 0
+
+    @property
+    def rest_position(self) -> NDArray[np.float64] | None:
+        """Rest-equivalent x, y of B (:func:`rrrobot_sim.rolling.rest_equivalent_xy`) with
+        the initial pitch as reference, m; None without a position."""
+        if self.position is None or self.pitch is None:
+            return None
+        radius = sim_configure.rolling_parameters(self.config.simulator).radius
+        x, y = rolling.rest_equivalent_xy(self.position[:, 0], self.position[:, 1], self.roll,
+                                                self.pitch, self.yaw, radius, float(self.pitch[0]))
+        return np.column_stack([x, y])
 
     @property
     def real_time_factor(self) -> float:
@@ -93,10 +114,12 @@ def run_offline(
     steps = round(duration * NANOSECONDS / step_ns)
     clock_topic, state_topic, imu_topic, command_topic, reference_topic, odom_topic = (
         names.resolve(t) for t in RECORDED_TOPICS)
+    has_position = simulation.state.position is not None
+    truth_topic = names.resolve(names.GROUND_TRUTH)
     if bag is not None:
-        for topic in RECORDED_TOPICS:
+        for topic in RECORDED_TOPICS + (ROLLING_TOPICS if has_position else ()):
             bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
-    columns = np.empty((steps + 1, 14))
+    columns = np.empty((steps + 1, 16))
     state: SimulationState = simulation.state
     wall_start = time.perf_counter()
     report_every = max(1, steps // 100)
@@ -104,16 +127,22 @@ def run_offline(
         t_ns = state.time_ns
         t = t_ns / NANOSECONDS
         omega = state.angular_velocity
-        est = odometry.update(t, state.roll, state.yaw, omega[0], state.yaw_rate)
+        est = odometry.update(t, state.roll, state.yaw, *_odometry_rates(state))
         torques, reference = controller.command(t, state.legs, state.leg_rates)
+        position = state.position or (0.0, 0.0, 0.0)
         columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw,
-                      *reference.position, *torques, est.x, est.y, 0.0)
+                      *reference.position, *torques, est.x, est.y, state.pitch, position[0], position[1])
         if bag is not None:
             bag.write(clock_topic, t_ns, ClockMsg(t_ns).encode())
             bag.write(state_topic, t_ns, conversions.joint_state(
                 t_ns, model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
-                state.roll_rate, state.yaw_rate).encode())
-            bag.write(imu_topic, t_ns, conversions.imu(t_ns, state.roll, state.yaw, omega).encode())
+                state.roll_rate, state.yaw_rate, state.pitch, state.pitch_rate).encode())
+            bag.write(imu_topic, t_ns, conversions.imu(t_ns, state.roll, state.yaw, omega, pitch=state.pitch,
+                                                       specific_force=state.specific_force).encode())
+            if state.position is not None and state.linear_velocity is not None:
+                bag.write(truth_topic, t_ns, conversions.ground_truth(
+                    t_ns, state.position, state.roll, state.pitch, state.yaw, state.linear_velocity,
+                    omega).encode())
             if odom_limiter.accept(t_ns):
                 bag.write(odom_topic, t_ns, conversions.odometry(
                     t_ns, est.x, est.y, est.roll, est.yaw, est.velocity, omega, est.position_variance,
@@ -127,16 +156,32 @@ def run_offline(
         if progress is not None and k % report_every == 0:
             progress(state.time, steps * step_ns / NANOSECONDS)
     wall = time.perf_counter() - wall_start
+    watch = simulation.contact_watch
     return RunResult(
         config=config, time=columns[:, 0], legs=columns[:, 1:3], leg_rates=columns[:, 3:5],
         roll=columns[:, 5], yaw=columns[:, 6], reference=columns[:, 7:9], torque=columns[:, 9:11],
         odom=columns[:, 11:13], wall_seconds=wall,
+        pitch=columns[:, 13] if has_position else None,
+        position=columns[:, 14:16] if has_position else None,
+        peak_friction_ratio=watch.worst_friction_ratio if watch else float("nan"),
+        friction_warnings=watch.friction_warnings if watch else 0,
     )
+
+
+def _odometry_rates(state: SimulationState) -> tuple[float, float]:
+    """(roll rate, yaw rate) as the odometry node derives them from the IMU sample.
+
+    The pinned models carry these rates exactly; the rolling model's IMU carries the body
+    angular velocity, which the node projects as if pitch were zero (eq. (5)'s assumption).
+    """
+    if state.position is None:
+        return state.angular_velocity[0], state.yaw_rate
+    return roll_yaw_rates(state.roll, state.angular_velocity)
 
 
 def summary(result: RunResult) -> dict[str, float | str]:
     """Figures a user checks after a run (SI units)."""
-    return {
+    values: dict[str, float | str] = {
         "model": result.config.simulator["model"],
         "gait": result.config.gait["gait"],
         "sim_time_s": float(result.time[-1]),
@@ -150,6 +195,20 @@ def summary(result: RunResult) -> dict[str, float | str]:
         "max_tracking_error_rad": result.tracking_error,
         "real_time_factor": result.real_time_factor,
     }
+    rest = result.rest_position
+    if result.position is not None and rest is not None and result.pitch is not None:
+        true = result.position[-1]
+        values.update({
+            "final_pitch_rad": float(result.pitch[-1]),
+            "true_x_m": float(true[0]),
+            "true_y_m": float(true[1]),
+            "true_translation_m": float(np.hypot(*true)),
+            "rest_equivalent_x_m": float(rest[-1, 0]),
+            "rest_equivalent_y_m": float(rest[-1, 1]),
+            "eq5_error_m": float(np.hypot(*(result.odom[-1] - true))),
+            "peak_friction_ratio": result.peak_friction_ratio,
+        })
+    return values
 
 
 def format_summary(values: dict[str, float | str]) -> str:

@@ -27,7 +27,7 @@ def plot_run(result: RunResult, path: Path, title: str | None = None) -> Path:
     ax = axes[0, 1]
     ax.plot(t, result.roll * 1e3, label=r"roll $\theta_1$")
     ax.plot(t, result.yaw * 1e3, label=r"yaw $\theta_2$")
-    if result.position is not None:
+    if result.pitch is not None:
         ax.plot(t, (result.pitch - result.pitch[0]) * 1e3, label="pitch - pitch(0)")
     ax.set(xlabel="time [s]", ylabel="attitude [mrad]", title="Body attitude")
     ax.legend(fontsize=8)

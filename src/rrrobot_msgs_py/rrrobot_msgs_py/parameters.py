@@ -139,6 +139,23 @@ SIMULATOR = _table(
     ParameterSpec("initial_leg_angles", [], "Leg angles (phi1, phi2) at rest at t = 0; empty: "
                   "the gait's start pose ((0, 0) for the simulator alone)", "rad", -100.0, 100.0,
                   length=2),
+    # The rolling model (DESIGN.md, "The rolling model"); the other models ignore these.
+    ParameterSpec("hull_radius", 0.0, "Rolling: radius R of the hull's spherical underside, centred "
+                  "at B (0: hip_offset)", "m", 0.0, 10.0, read_only=True),
+    ParameterSpec("hull_mass", 1.0, "Rolling: hull mass m_h", "kg", 1e-4, 1000.0, read_only=True),
+    ParameterSpec("hull_com_depth", 0.0, "Rolling: depth d_h of the hull's centre of mass below B "
+                  "(0: 3R/8, a solid hemisphere's)", "m", 0.0, 10.0, read_only=True),
+    ParameterSpec("hull_inertia", [], "Rolling: hull inertia [Ixx, Iyy, Izz] about its centre of mass "
+                  "in base_link axes (empty: a solid hemisphere's)", "kg m^2", 1e-9, 1000.0, length=3,
+                  read_only=True),
+    ParameterSpec("gravity", 9.81, "Rolling: gravitational acceleration, along -z", "m/s^2", 0.01, 100.0,
+                  read_only=True),
+    ParameterSpec("pitch_damping", 0.0, "Rolling: viscous damping on the body pitch rate (roll_damping "
+                  "and yaw_damping act on the body x and z rates)", "N m s/rad", 0.0, 100.0),
+    ParameterSpec("initial_pitch", [], "Rolling: pitch at rest at t = 0 (empty: the static equilibrium "
+                  "of the start pose)", "rad", -1.5, 1.5, length=1),
+    ParameterSpec("friction_coefficient", 0.5, "Rolling: the floor's friction coefficient; a run that "
+                  "needs more is warned about", "", 1e-3, 10.0),
 )
 
 GAIT_CONTROLLER = _table(

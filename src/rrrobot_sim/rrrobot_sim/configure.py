@@ -11,6 +11,7 @@ from typing import Any
 from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model
 from rrrobot_sim.parameters import RobotParameters
+from rrrobot_sim.rolling import RollingModel, RollingParameters
 from rrrobot_sim.simulation import Simulation
 
 DRIVE_PARAMETERS = {"torque_limit": "torque_limit", "max_leg_speed": "max_speed",
@@ -18,13 +19,34 @@ DRIVE_PARAMETERS = {"torque_limit": "torque_limit", "max_leg_speed": "max_speed"
 """Simulator parameter -> LegDrive field."""
 ROBOT_PARAMETERS = frozenset(f.name for f in fields(RobotParameters))
 """Simulator parameters that are RobotParameters fields of the same name."""
+ROLLING_PARAMETERS = frozenset({"hull_radius", "hull_mass", "hull_com_depth", "hull_inertia", "gravity",
+                                "pitch_damping", "initial_pitch", "friction_coefficient"})
+"""Simulator parameters of the rolling model only."""
 
 
 def robot_parameters(values: Mapping[str, Any]) -> RobotParameters:
     return RobotParameters(**{name: float(values[name]) for name in ROBOT_PARAMETERS})
 
 
-def model(values: Mapping[str, Any]) -> Model:
+def rolling_parameters(values: Mapping[str, Any]) -> RollingParameters:
+    """0 and empty mean DESIGN.md's derived defaults (R = b, d_h = 3R/8, a hemisphere's inertia)."""
+    inertia = values["hull_inertia"]
+    return RollingParameters(
+        robot=robot_parameters(values),
+        hull_radius=float(values["hull_radius"]) or None,
+        hull_mass=float(values["hull_mass"]),
+        hull_com_depth=float(values["hull_com_depth"]) or None,
+        hull_inertia=(float(inertia[0]), float(inertia[1]), float(inertia[2])) if inertia else None,
+        gravity=float(values["gravity"]),
+        pitch_damping=float(values["pitch_damping"]),
+        friction_coefficient=float(values["friction_coefficient"]),
+    )
+
+
+def model(values: Mapping[str, Any]) -> Model | RollingModel:
+    if values["model"] == "rolling":
+        pitch = values["initial_pitch"]
+        return RollingModel(rolling_parameters(values), initial_pitch=float(pitch[0]) if pitch else None)
     return Model(values["model"], robot_parameters(values))
 
 

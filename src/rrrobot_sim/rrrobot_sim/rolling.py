@@ -17,9 +17,12 @@ floor's ``friction_coefficient``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
 
 from rrrobot_sim import _generated_rolling as reference
 from rrrobot_sim.parameters import ParameterError, RobotParameters
@@ -123,21 +126,6 @@ class RollingParameters:
                 self.hull_com_depth, *self.hull_inertia, self.gravity,
                 p.roll_damping, self.pitch_damping, p.yaw_damping)
 
-    @classmethod
-    def from_values(cls, values: Mapping[str, Any]) -> RollingParameters:
-        """From the simulator's ROS parameters; 0 / empty mean the derived defaults."""
-        inertia = values["hull_inertia"]
-        return cls(
-            robot=RobotParameters.from_values(values),
-            hull_radius=float(values["hull_radius"]) or None,
-            hull_mass=float(values["hull_mass"]),
-            hull_com_depth=float(values["hull_com_depth"]) or None,
-            hull_inertia=(float(inertia[0]), float(inertia[1]), float(inertia[2])) if inertia else None,
-            gravity=float(values["gravity"]),
-            pitch_damping=float(values["pitch_damping"]),
-            friction_coefficient=float(values["friction_coefficient"]),
-        )
-
 
 def _compiled() -> Any:
     # numba compiles (or loads its cache) on first use: only runs of this model pay for it.
@@ -161,12 +149,20 @@ class RollingModel:
     coordinates = COORDINATES
     speeds = SPEEDS
 
-    def __init__(self, parameters: RollingParameters | None = None, *, compiled: bool = True) -> None:
+    dof = len(COORDINATES)
+    """Entries of q; the speeds u follow it in the state."""
+
+    def __init__(self, parameters: RollingParameters | None = None, *, initial_pitch: float | None = None,
+                 compiled: bool = True) -> None:
         self.parameters = parameters or RollingParameters()
+        if initial_pitch is not None and not abs(initial_pitch) < math.pi / 2:
+            raise ParameterError(f"initial_pitch must lie within +-pi/2 (the rim), got {initial_pitch}")
+        self.initial_pitch = initial_pitch
         self._p = self.parameters.generated
         kernel = _compiled() if compiled else reference
         self._rk4: Callable[..., tuple[State, float, float]] = kernel.rolling_rk4_steps
         self._derivative: Callable[..., State] = kernel.rolling_derivative
+        self._contact: Callable[..., State] = kernel.rolling_contact_force
 
     def rk4_steps(self, state: Sequence[float], tau1: float, tau2: float, h: float, count: int,
                   torque_limit: float, max_speed: float, damping: float, coulomb: float,
@@ -188,9 +184,10 @@ class RollingModel:
         return tuple(self._derivative(*(float(v) for v in state), float(tau1), float(tau2), self._p))
 
     def rest_state(self, legs: tuple[float, float], pitch: float | None = None) -> State:
-        """At rest at the origin, level in roll and yaw, pitch at the static equilibrium."""
+        """At rest at the origin, level in roll and yaw; pitch as given, else ``initial_pitch``,
+        else the static equilibrium of the rigid pose."""
         if pitch is None:
-            pitch = self.equilibrium_pitch(legs)
+            pitch = self.initial_pitch if self.initial_pitch is not None else self.equilibrium_pitch(legs)
         return (0.0, 0.0, 0.0, pitch, 0.0, legs[0], legs[1], 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def mass_moment(self, legs: tuple[float, float]) -> tuple[float, float, float]:
@@ -208,6 +205,10 @@ class RollingModel:
         cx, _, cz = self.mass_moment(legs)
         return math.atan2(cx, -cz)
 
+    def legs(self, x: Sequence[float]) -> tuple[float, float]:
+        """(phi1, phi2) of a state, or (phi1_rate, phi2_rate) of its speeds when given those."""
+        return (x[-2], x[-1])
+
     # -- quantities for outputs, diagnostics and tests ------------------------------------------
 
     def energy(self, state: Sequence[float]) -> tuple[float, float]:
@@ -215,10 +216,9 @@ class RollingModel:
         kinetic, potential = reference.rolling_energy(*state, self._p)
         return float(kinetic), float(potential)
 
-    def contact_force(self, state: Sequence[float], tau1: float, tau2: float) -> tuple[float, float, float]:
-        """The floor's force on the robot in base_link, N."""
-        accelerations = self.derivative(state, tau1, tau2)[2:]
-        fx, fy, fz = reference.rolling_contact_force(*state, *accelerations, self._p)
+    def contact_force(self, state: Sequence[float], derivative: Sequence[float]) -> tuple[float, float, float]:
+        """The floor's force on the robot in base_link, N, given :meth:`derivative` at ``state``."""
+        fx, fy, fz = self._contact(*state, *derivative[2:], self._p)
         return float(fx), float(fy), float(fz)
 
     def body_angular_velocity(self, state: Sequence[float]) -> tuple[float, float, float]:
@@ -231,7 +231,7 @@ class RollingModel:
         radius = self.parameters.radius
         return (radius * wy, -radius * wx)
 
-    def specific_force(self, state: Sequence[float], tau1: float, tau2: float) -> tuple[float, float, float]:
+    def specific_force(self, state: Sequence[float], derivative: Sequence[float]) -> tuple[float, float, float]:
         """What an accelerometer at B reads in base_link, R^T (a_B + g e_z), m/s^2.
 
         a_B = alpha x (R e_z) (the constraint differentiated), alpha the world angular
@@ -239,7 +239,7 @@ class RollingModel:
         """
         roll, pitch, yaw = state[2:5]
         roll_rate, pitch_rate, yaw_rate = state[7:10]
-        roll_acc, pitch_acc, _ = self.derivative(state, tau1, tau2)[2:5]
+        roll_acc, pitch_acc = derivative[2], derivative[3]
         cp, sp, cy, sy = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
         alpha_x = (roll_acc * cp * cy - roll_rate * pitch_rate * sp * cy - roll_rate * yaw_rate * cp * sy
                    - pitch_acc * sy - pitch_rate * yaw_rate * cy)
@@ -261,16 +261,26 @@ class RollingModel:
         return (heights[0], heights[1])
 
     def rest_equivalent_position(self, state: Sequence[float], reference_pitch: float) -> tuple[float, float]:
-        """Where B would be after rolling back, to first order, to roll 0 and ``reference_pitch``.
+        """:func:`rest_equivalent_xy` of a state, m."""
+        x, y = rest_equivalent_xy(float(state[0]), float(state[1]), float(state[2]), float(state[3]),
+                                  float(state[4]), self.parameters.radius, reference_pitch)
+        return float(x), float(y)
 
-        x - R[(p - p0) cos(yaw) + roll sin(yaw) cos(p)], y - R[(p - p0) sin(yaw) - roll cos(yaw) cos(p)]:
-        the reversible rocking stripped from the net locomotion, m.
-        """
-        x, y, roll, pitch, yaw = state[:5]
-        radius = self.parameters.radius
-        dp = pitch - reference_pitch
-        return (x - radius * (dp * math.cos(yaw) + roll * math.sin(yaw) * math.cos(pitch)),
-                y - radius * (dp * math.sin(yaw) - roll * math.cos(yaw) * math.cos(pitch)))
+
+FloatOrArray = TypeVar("FloatOrArray", float, NDArray[np.float64])
+
+
+def rest_equivalent_xy(x: FloatOrArray, y: FloatOrArray, roll: FloatOrArray, pitch: FloatOrArray,
+                             yaw: FloatOrArray, radius: float,
+                             reference_pitch: float) -> tuple[FloatOrArray, FloatOrArray]:
+    """Where B would be after rolling back, to first order, to roll 0 and ``reference_pitch``.
+
+    x - R[(p - p0) cos(yaw) + roll sin(yaw) cos(p)], y - R[(p - p0) sin(yaw) - roll cos(yaw) cos(p)]:
+    the reversible rocking stripped from the net locomotion, m (floats or arrays alike).
+    """
+    dp = pitch - reference_pitch
+    c, s, cp = np.cos(yaw), np.sin(yaw), np.cos(pitch)
+    return (x - radius * (dp * c + roll * s * cp), y - radius * (dp * s - roll * c * cp))
 
 
 def body_angular_velocity(roll: float, pitch: float, roll_rate: float, pitch_rate: float,
@@ -346,8 +356,9 @@ class ContactWatch:
         self.friction_warnings = 0
         self._exceeding = False
 
-    def check(self, time: float, state: Sequence[float], tau1: float, tau2: float) -> ContactReport:
-        fx, fy, fz = self.model.contact_force(state, tau1, tau2)
+    def check(self, time: float, state: Sequence[float], derivative: Sequence[float]) -> ContactReport:
+        """The report at ``state`` with ``derivative`` (the model's, under the applied torques)."""
+        fx, fy, fz = self.model.contact_force(state, derivative)
         up = up_in_body(state[2], state[3])
         normal = fx * up[0] + fy * up[1] + fz * up[2]
         tangential = math.sqrt(max(0.0, fx * fx + fy * fy + fz * fz - normal * normal))

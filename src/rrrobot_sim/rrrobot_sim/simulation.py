@@ -12,8 +12,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from rrrobot_msgs_py.parameters import SIMULATOR
+from rrrobot_sim import rolling
 from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model, body_angular_velocity
+from rrrobot_sim.rolling import AssumptionError, ContactReport, ContactWatch, RollingModel
+
+__all__ = ["NANOSECONDS", "AssumptionError", "CommandError", "DivergenceError", "Simulation",
+           "SimulationState"]
 
 NANOSECONDS = 1_000_000_000
 
@@ -42,6 +47,17 @@ class SimulationState:
         Body attitude (rad) and its rates (rad/s); roll is 0 in the yaw model.
     effort:
         Torques applied to (leg1, leg2) over the last step, after the limit, N m.
+    pitch, pitch_rate:
+        The rolling model's pitch (rad) and its rate (rad/s); 0 in the pinned models.
+    position, linear_velocity:
+        The rolling model's B in ``world`` (m) and its velocity in base_link (m/s); None in
+        the pinned models, whose B does not move.
+    specific_force:
+        The rolling model's accelerometer reading at B in base_link, m/s^2, under the
+        command being held.
+    contact:
+        The rolling model's watched assumptions (normal force, friction need, tilt,
+        clearance) at this state.
     """
 
     time_ns: int
@@ -54,6 +70,12 @@ class SimulationState:
     roll_rate: float
     yaw_rate: float
     effort: tuple[float, float]
+    pitch: float = 0.0
+    pitch_rate: float = 0.0
+    position: tuple[float, float, float] | None = None
+    linear_velocity: tuple[float, float, float] | None = None
+    specific_force: tuple[float, float, float] | None = None
+    contact: ContactReport | None = None
 
     @property
     def time(self) -> float:
@@ -63,7 +85,10 @@ class SimulationState:
     @property
     def angular_velocity(self) -> tuple[float, float, float]:
         """Body angular velocity in base_link, rad/s."""
-        return body_angular_velocity(self.roll, self.roll_rate, self.yaw_rate)
+        if self.position is None:
+            return body_angular_velocity(self.roll, self.roll_rate, self.yaw_rate)
+        return rolling.body_angular_velocity(self.roll, self.pitch, self.roll_rate, self.pitch_rate,
+                                             self.yaw_rate)
 
 
 MAX_ANGLE_PER_STEP = 0.02
@@ -77,7 +102,14 @@ MAX_RATE = 1.0e4
 
 
 class Simulation:
-    """Integrates a :class:`Model` with RK4 at ``physics_rate`` between torque commands.
+    """Integrates a :class:`Model` or :class:`RollingModel` with RK4 at ``physics_rate`` between
+    torque commands.
+
+    The rolling model's assumptions are checked after every hold (:class:`ContactWatch`): a
+    state that lifts off, tips over the rim or puts a leg into the floor raises
+    :class:`AssumptionError`, saying which and when, and the run is over (the state stays
+    where it broke). A friction need above ``friction_coefficient`` is only flagged in the
+    state's ``contact`` report.
 
     Parameters
     ----------
@@ -90,12 +122,13 @@ class Simulation:
     drive:
         The legs' motors and joint friction (torque limit, torque-speed band, friction).
     initial_legs:
-        (phi1, phi2) at rest at t = 0, rad. Body attitude starts at zero.
+        (phi1, phi2) at rest at t = 0, rad. Body attitude starts at zero (the rolling model:
+        pitch at its static equilibrium, see :meth:`RollingModel.rest_state`).
     """
 
     def __init__(
         self,
-        model: Model,
+        model: Model | RollingModel,
         *,
         physics_rate: float = SIMULATOR["physics_rate"].default,
         drive: LegDrive | None = None,
@@ -115,13 +148,15 @@ class Simulation:
         """Limit on each leg torque, N m."""
         return self.drive.torque_limit
 
-    def reconfigure(self, *, model: Model | None = None, physics_rate: float | None = None,
+    def reconfigure(self, *, model: Model | RollingModel | None = None, physics_rate: float | None = None,
                     drive: LegDrive | None = None) -> None:
         """Change damping or masses (a new model of the same kind), rate or drive; keep the state."""
         if model is not None:
             if model.name != self.model.name:
                 raise ValueError(f"cannot switch a running {self.model.name} simulation to {model.name}")
             self.model = model
+            if isinstance(model, RollingModel):
+                self._watch = ContactWatch(model)
         if physics_rate is not None:
             _check_rate(physics_rate)
             self.physics_rate = float(physics_rate)
@@ -130,13 +165,38 @@ class Simulation:
 
     def reset(self, *, keep_time: bool = False) -> None:
         """Back to rest at the initial pose; time restarts at zero unless ``keep_time``."""
-        self._x = [0.0] * self.model.body_dof + list(self.initial_legs) + [0.0] * self.model.dof
         if not keep_time:
             self._time_ns = 0
         self._effort = (0.0, 0.0)
+        if isinstance(self.model, RollingModel):
+            self._x = list(self.model.rest_state(self.initial_legs))
+            self._watch = ContactWatch(self.model)
+            self._observe((0.0, 0.0), 1.0 / self.physics_rate)
+        else:
+            self._x = [0.0] * self.model.body_dof + list(self.initial_legs) + [0.0] * self.model.dof
+
+    def _observe(self, command: tuple[float, float], h: float) -> None:
+        """The rolling model's accelerations, accelerometer and contact at the current state,
+        under ``command`` as the drive applies it there; raises AssumptionError."""
+        model = self.model
+        assert isinstance(model, RollingModel)
+        d = self.drive
+        inertia = model.parameters.leg_inertia
+        applied = tuple(d.motor_torque(c, rate) + d.friction(rate, h, inertia)
+                        for c, rate in zip(command, model.legs(self._x), strict=True))
+        derivative = model.derivative(self._x, applied[0], applied[1])
+        self._specific_force = model.specific_force(self._x, derivative)
+        self._contact = self._watch.check(self._time_ns / NANOSECONDS, self._x, derivative)
+
+    @property
+    def contact_watch(self) -> ContactWatch | None:
+        """The rolling model's assumption watch (worst friction ratio, warnings), else None."""
+        return self._watch if isinstance(self.model, RollingModel) else None
 
     @property
     def state(self) -> SimulationState:
+        if isinstance(self.model, RollingModel):
+            return self._rolling_state(self.model)
         n = self.model.dof
         q = tuple(self._x[:n])
         qd = tuple(self._x[n:])
@@ -147,6 +207,18 @@ class Simulation:
             legs=self.model.legs(q), leg_rates=self.model.legs(qd),
             roll=roll, yaw=yaw, roll_rate=roll_rate, yaw_rate=yaw_rate,
             effort=self._effort,
+        )
+
+    def _rolling_state(self, model: RollingModel) -> SimulationState:
+        x = self._x
+        q, u = tuple(x[:model.dof]), tuple(x[model.dof:])
+        vx, vy = model.velocity(x)
+        return SimulationState(
+            time_ns=self._time_ns, q=q, qd=u, legs=(q[5], q[6]), leg_rates=(u[3], u[4]),
+            roll=q[2], yaw=q[4], roll_rate=u[0], yaw_rate=u[2], effort=self._effort,
+            pitch=q[3], pitch_rate=u[1], position=(q[0], q[1], model.parameters.radius),
+            linear_velocity=rolling.rotate_to_body(q[2], q[3], q[4], (vx, vy, 0.0)),
+            specific_force=self._specific_force, contact=self._contact,
         )
 
     def limit(self, torques: tuple[float, float]) -> tuple[float, float]:
@@ -176,6 +248,8 @@ class Simulation:
         DivergenceError
             If the state would leave what the integrator can follow (non-finite, or rates
             beyond :data:`MAX_RATE`); the state is left at its last good value.
+        AssumptionError
+            If the rolling model no longer describes the robot at the new state.
         """
         if duration_ns <= 0:
             raise ValueError(f"duration must be positive, got {duration_ns} ns")
@@ -190,6 +264,8 @@ class Simulation:
         self._x = list(x)
         self._time_ns += duration_ns
         self._effort = (delivered1 / steps, delivered2 / steps)
+        if isinstance(self.model, RollingModel):
+            self._observe(command, h)
         return self.state
 
     def _steps(self, duration_ns: int) -> int:
