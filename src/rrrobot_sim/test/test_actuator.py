@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from rrrobot_msgs_py.names import MODEL_NAMES
+from rrrobot_msgs_py.names import PINNED_MODELS
 from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model
 from rrrobot_sim.simulation import NANOSECONDS, DivergenceError, Simulation
@@ -36,7 +36,7 @@ def test_torque_speed_band() -> None:
     assert drive.limit(3.0) == 1.0 and drive.limit(-3.0) == -1.0
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_generated_drive_matches_the_readable_model(name: str) -> None:
     """The drive inlined in the generated RK4 equals LegDrive's methods applied step by step."""
     drive = LegDrive(torque_limit=0.8, max_speed=6.0, damping=0.002, coulomb=0.01)
@@ -61,7 +61,7 @@ def test_generated_drive_matches_the_readable_model(name: str) -> None:
     np.testing.assert_allclose((d1, d2), delivered, rtol=1e-12)
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_constant_torque_cannot_spin_a_leg_past_the_no_load_speed(name: str) -> None:
     """The defect: 1 N m held from `ros2 topic pub` reached 59,035 rad/s in 2 minutes."""
     sim = Simulation(Model(name), drive=LegDrive(max_speed=10.0))
@@ -73,7 +73,7 @@ def test_constant_torque_cannot_spin_a_leg_past_the_no_load_speed(name: str) -> 
     assert rates[-1, 0] > 9.5  # it does get there: the band, not a clamp, limits it
 
 
-@pytest.mark.parametrize("name", MODEL_NAMES)
+@pytest.mark.parametrize("name", PINNED_MODELS)
 def test_unequal_and_random_torques_stay_bounded(name: str) -> None:
     """Unequal torques diverged the model within 4 s; random +-1 N m diverged it offline."""
     sim = Simulation(Model(name))
