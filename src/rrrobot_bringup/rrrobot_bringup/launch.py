@@ -92,6 +92,7 @@ class Collected:
     references: dict[int, tuple[float, float]] = field(default_factory=dict)
     torques: dict[int, tuple[float, float]] = field(default_factory=dict)
     odom: dict[int, tuple[float, float]] = field(default_factory=dict)
+    truth: dict[int, tuple[float, float]] = field(default_factory=dict)
     arrival: dict[int, float] = field(default_factory=dict)
     latest_ns: int = 0
     loop: dict[str, str] = field(default_factory=dict)
@@ -99,6 +100,7 @@ class Collected:
     malformed: dict[str, int] = field(default_factory=dict)
     step_ns: int = 5_000_000
     stride: int = 1
+    peak_friction_ratio: float = float("nan")
 
     def keeps(self, stamp_ns: int) -> bool:
         """Whether samples at ``stamp_ns`` are kept at the current decimation."""
@@ -110,7 +112,8 @@ class Collected:
         stream[stamp_ns] = value
         if len(stream) > SAMPLE_LIMIT:
             self.stride *= 2
-            for samples in (self.states, self.references, self.torques, self.odom, self.arrival):
+            for samples in (self.states, self.references, self.torques, self.odom, self.truth,
+                            self.arrival):
                 for stamp in [t for t in samples if not self.keeps(t)]:
                     del samples[stamp]
 
@@ -123,13 +126,17 @@ class Collected:
         def column(source: Mapping[int, tuple[float, ...]], width: int) -> np.ndarray:
             return np.array([source.get(t, (np.nan,) * width) for t in stamps], dtype=float)
 
-        state = column(self.states, 6)
+        state = column(self.states, 7)
         wall = self.arrival[stamps[-1]] - self.arrival[stamps[0]]
+        rolling = config.simulator["model"] == "rolling"
         return RunResult(
             config=config, time=np.array(stamps, dtype=float) / NANOSECONDS,
             legs=state[:, 0:2], leg_rates=state[:, 2:4], roll=state[:, 4], yaw=state[:, 5],
             reference=column(self.references, 2), torque=column(self.torques, 2),
-            odom=_forward_fill(column(self.odom, 2)), wall_seconds=wall)
+            odom=_forward_fill(column(self.odom, 2)), wall_seconds=wall,
+            pitch=state[:, 6] if rolling else None,
+            position=_forward_fill(column(self.truth, 2)) if rolling else None,
+            peak_friction_ratio=self.peak_friction_ratio)
 
 
 def _forward_fill(values: np.ndarray) -> np.ndarray:
@@ -159,6 +166,7 @@ class Monitor:
         # Wall time: the monitor reads sim time from the stamps (see Recorder.sim_now_ns).
         self.node = Node("rrrobot_launch_monitor", namespace=namespace or None)
         self._handlers = {
+            names.resolve(names.GROUND_TRUTH, namespace): self._on_truth,
             names.resolve(names.JOINT_STATES, namespace): self._on_state,
             names.resolve(names.GAIT_REFERENCE, namespace): self._on_reference,
             names.resolve(names.JOINT_COMMANDS, namespace): self._on_command,
@@ -168,13 +176,15 @@ class Monitor:
         self.recorder = None
         self.matched: dict[str, int] = {}
         """Publishers each of the monitor's subscriptions is matched with (resolved topics)."""
+        # Only the rolling model has a position to publish as ground truth.
+        extra = (names.GROUND_TRUTH,) if config.simulator["model"] == "rolling" else ()
         if bag is not None:
-            self.recorder = Recorder(self.node, bag, STACK_TOPICS, namespace, on_message=self.handle,
-                                     announce=False, end_ns=end_ns)
+            self.recorder = Recorder(self.node, bag, STACK_TOPICS + extra, namespace,
+                                     on_message=self.handle, announce=False, end_ns=end_ns)
             self.matched = self.recorder.matched
         else:
             # Only what the summary needs: every extra stream costs the lockstep loop CPU.
-            for topic in SUMMARY_TOPICS:
+            for topic in SUMMARY_TOPICS + extra:
                 resolved = names.resolve(topic, namespace)
                 self.node.create_subscription(msg_type(topic), resolved,
                                               functools.partial(self.handle, resolved),
@@ -198,7 +208,8 @@ class Monitor:
         msg = JointStateMsg.decode(raw)
         pos = msg.by_name("position")
         data.add(data.states, msg.stamp_ns, (*legs_of(msg, "position"), *legs_of(msg, "velocity"),
-                                             pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0)))
+                                             pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0),
+                                             pos.get("body_pitch_joint", 0.0)))
         if data.keeps(msg.stamp_ns):
             data.arrival.setdefault(msg.stamp_ns, time.perf_counter())
         data.latest_ns = max(data.latest_ns, msg.stamp_ns)
@@ -215,8 +226,14 @@ class Monitor:
         for status in DiagnosticArrayMsg.decode(raw).status:
             if status.name.endswith("simulator: realtime loop"):
                 self.data.loop = dict(status.values)
+            elif status.name.endswith("simulator: contact"):
+                self.data.peak_friction_ratio = float(dict(status.values)["peak_friction_ratio"])
             elif status.level >= DiagnosticStatusMsg.WARN:
                 self.data.warnings[status.name] = status.message
+
+    def _on_truth(self, raw: bytes) -> None:
+        msg = OdometryMsg.decode(raw)
+        self.data.add(self.data.truth, msg.stamp_ns, (msg.position[0], msg.position[1]))
 
     def _on_odom(self, raw: bytes) -> None:
         msg = OdometryMsg.decode(raw)
@@ -274,7 +291,8 @@ def launch(
                 processes[node] = subprocess.Popen(
                     node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
                     env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
-            _start_when_connected(monitor, executor, namespace, bag is not None, processes, stop)
+            _start_when_connected(monitor, executor, namespace, bag is not None, processes, stop,
+                                  ground_truth=config.simulator["model"] == "rolling")
             last_flush = time.monotonic()
             while not stop.requested:
                 executor.spin_once(timeout_sec=0.05)
@@ -314,7 +332,8 @@ endpoints of a discovered pair takes a little longer than discovering them."""
 
 
 def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recording: bool,
-                          processes: dict[str, subprocess.Popen[bytes]], stop: Any) -> None:
+                          processes: dict[str, subprocess.Popen[bytes]], stop: Any, *,
+                          ground_truth: bool = False) -> None:
     """Wait until every node's publishers and subscriptions are in the graph and the monitor's
     own subscriptions are matched with their publishers, then unpause: the first sample of
     every stream then reaches every reader."""
@@ -327,6 +346,9 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recor
                           r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1}
+    if ground_truth:  # the simulator's, and the monitor's subscription
+        needed_subscribers[r(names.GROUND_TRUTH)] = 1
+        needed_publishers[r(names.GROUND_TRUTH)] = 1
     deadline = time.monotonic() + CONNECT_TIMEOUT
     while not stop.requested:
         executor.spin_once(timeout_sec=0.05)

@@ -150,6 +150,11 @@ class ParameterBinder:
             default: Any = spec.default
             if spec.kind == "float_list" and not default:
                 default = Parameter.Type.DOUBLE_ARRAY  # an empty list has no type of its own
+            if spec.kind == "float_list" and name in overrides and overrides[name].value in ([], None):
+                # rclpy re-infers an override's type from its value, and [] reads as a byte
+                # array: declare the type alone, which leaves the list empty.
+                del overrides[name]
+                default = Parameter.Type.DOUBLE_ARRAY
             if name in overrides:
                 try:
                     overrides[name] = _as_declared_type(spec, overrides[name])

@@ -2,8 +2,12 @@
 
 It owns the simulation clock and publishes ``/clock``, ``joint_states`` (legs, then the passive
 body joints) and ``imu``, all stamped with the simulated measurement time, and takes leg
-torques on ``joint_commands``. The constrained models have no position, so ``ground_truth``
-is not published by them.
+torques on ``joint_commands``. The rolling model also publishes ``ground_truth`` (B's true pose
+in ``world`` and its twist) and, once a sim second, its watched assumptions on /diagnostics
+(normal force, friction need against ``friction_coefficient``, tilt, leg clearance); a run
+that lifts off, tips over the rim or puts a leg through the floor is reported as an error
+and the node exits, saying which and when. The pinned models have no position, so they
+publish no ``ground_truth``.
 
 Modes (parameter ``lockstep``):
 
@@ -27,6 +31,7 @@ time keeps running (a clock that jumps back confuses every node on sim time);
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -46,7 +51,7 @@ from rrrobot_msgs_py.ros import (
     topic_qos,
 )
 from rrrobot_sim import configure
-from rrrobot_sim.simulation import NANOSECONDS, CommandError, DivergenceError
+from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, CommandError, DivergenceError
 from rrrobot_sim.stepping import CommandWatchdog, Lockstep, LoopStatistics, command_torques
 
 REPORT_PERIOD = 5.0
@@ -56,6 +61,8 @@ TIMER_PERIOD_LOCKSTEP = 0.05
 MATCH_WAIT = 2.0
 """Wall seconds lockstep waits, when time starts, for DDS to match every discovered reader
 before it publishes the first state anyway."""
+CONTACT_REPORT_PERIOD_NS = NANOSECONDS
+"""Sim time between the rolling model's contact reports on /diagnostics."""
 
 
 class SimulatorNode(Node):
@@ -73,6 +80,11 @@ class SimulatorNode(Node):
         self._clock_pub, self._state_pub, self._imu_pub = (
             RawPublisher(self, topic, may_block=self.lockstep_mode, diagnostics=self.diagnostics)
             for topic in (names.CLOCK, names.JOINT_STATES, names.IMU))
+        self._truth_pub = (RawPublisher(self, names.GROUND_TRUTH, may_block=self.lockstep_mode,
+                                        diagnostics=self.diagnostics)
+                           if self.sim.state.position is not None else None)
+        self._next_contact_report_ns = 0
+        self._friction_warnings = 0
         self.create_subscription(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS, self._on_command,
                                  topic_qos(names.JOINT_COMMANDS), raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -104,7 +116,7 @@ class SimulatorNode(Node):
 
     def _on_parameters(self, changes: dict[str, Any]) -> None:
         merged = {**self.params.values, **changes}
-        if configure.ROBOT_PARAMETERS & changes.keys():
+        if (configure.ROBOT_PARAMETERS | configure.ROLLING_PARAMETERS) & changes.keys():
             self.sim.reconfigure(model=configure.model(merged))
         if configure.DRIVE_PARAMETERS.keys() & changes.keys():
             self.sim.reconfigure(drive=configure.leg_drive(merged))
@@ -129,7 +141,7 @@ class SimulatorNode(Node):
     def _joint_states(self) -> bytes:
         s = self.sim.state
         return conversions.joint_state(s.time_ns, self.sim.model.name, s.legs, s.leg_rates, s.effort,
-                                       s.roll, s.yaw, s.roll_rate, s.yaw_rate).encode()
+                                       s.roll, s.yaw, s.roll_rate, s.yaw_rate, s.pitch, s.pitch_rate).encode()
 
     def _publish_state(self) -> None:
         s = self.sim.state
@@ -138,7 +150,12 @@ class SimulatorNode(Node):
         self._state_pub.publish(self._joint_states(), t)
         if self.params.values["publish_clock"]:
             self._clock_pub.publish(ClockMsg(t).encode(), t)
-        self._imu_pub.publish(conversions.imu(t, s.roll, s.yaw, s.angular_velocity).encode(), t)
+        self._imu_pub.publish(conversions.imu(t, s.roll, s.yaw, s.angular_velocity, pitch=s.pitch,
+                                              specific_force=s.specific_force).encode(), t)
+        if self._truth_pub is not None and s.position is not None and s.linear_velocity is not None:
+            self._truth_pub.publish(conversions.ground_truth(
+                t, s.position, s.roll, s.pitch, s.yaw, s.linear_velocity, s.angular_velocity).encode(), t)
+            self._report_contact()
         if self.lockstep_mode:
             self.lockstep.published(t, time.monotonic())
 
@@ -157,9 +174,39 @@ class SimulatorNode(Node):
             self._first_state_due = None
             self._publish_state()
 
+    def _report_contact(self) -> None:
+        """The rolling model's assumptions: a periodic report, a warning per friction episode."""
+        s, watch = self.sim.state, self.sim.contact_watch
+        if s.contact is None or watch is None:
+            return
+        c = s.contact
+        if watch.friction_warnings > self._friction_warnings:
+            self._friction_warnings = watch.friction_warnings
+            limit = self.params.values["friction_coefficient"]
+            self.diagnostics.report(
+                DiagnosticStatusMsg.WARN, "friction",
+                f"rolling without slip needs a friction ratio of {c.friction_ratio:.3f} at t = {c.time:.3f} s, "
+                f"above friction_coefficient {limit:g}: a real floor would let the hull slip",
+                s.time_ns, {"friction_ratio": f"{c.friction_ratio:.4f}"})
+        if s.time_ns >= self._next_contact_report_ns:
+            self._next_contact_report_ns = s.time_ns + CONTACT_REPORT_PERIOD_NS
+            self.diagnostics.report(
+                DiagnosticStatusMsg.OK, "contact", "rolling contact within the model's assumptions",
+                s.time_ns, {"normal_force_N": f"{c.normal_force:.4f}",
+                            "friction_ratio": f"{c.friction_ratio:.4f}",
+                            "peak_friction_ratio": f"{watch.worst_friction_ratio:.4f}",
+                            "tilt_deg": f"{math.degrees(c.tilt):.3f}",
+                            "leg1_clearance_m": f"{c.clearance[0]:.4f}",
+                            "leg2_clearance_m": f"{c.clearance[1]:.4f}"}, log=False)
+
     def _step(self, torques: tuple[float, float]) -> None:
         try:
             self.sim.advance(torques, self.step_ns)
+        except AssumptionError as exc:
+            # The model no longer describes the robot: report it and end the run.
+            self.diagnostics.report(DiagnosticStatusMsg.ERROR, "model assumption", str(exc),
+                                    self.sim.state.time_ns)
+            raise SystemExit(f"simulator: {exc}") from None
         except DivergenceError as exc:
             self.diagnostics.report(DiagnosticStatusMsg.ERROR, "divergence",
                                     f"{exc}; reset to rest at the initial pose, time runs on",
