@@ -84,6 +84,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     print(f"rrrobot simulate: {config.gait['gait']} on {config.simulator['model']}, "
           f"{duration:.2f} s of sim time")
     print(format_summary(summary(result)))
+    if result.friction_warnings:
+        limit = config.simulator["friction_coefficient"]
+        print(f"  warning                  rolling without slip needed a friction ratio up to "
+              f"{result.peak_friction_ratio:.3f}, above friction_coefficient {limit:g} "
+              f"({result.friction_warnings} episode(s)): a real floor would let the hull slip")
     if output is not None:
         print(f"  bag                      {output}")
     if args.plot:
@@ -321,6 +326,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"rrrobot {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:
+        from rrrobot_sim.rolling import AssumptionError
+
+        if isinstance(exc, AssumptionError):  # the run is over: the model no longer holds
+            print(f"rrrobot {args.command}: stopped: {exc}", file=sys.stderr)
+            return 1
         if not _is_user_error(exc):
             raise
         print(f"rrrobot {args.command}: error: {exc}", file=sys.stderr)

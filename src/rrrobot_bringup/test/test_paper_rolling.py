@@ -13,7 +13,7 @@ from rrrobot_bringup.offline import RunResult, default_duration, run_offline, su
 from rrrobot_sim.rolling import AssumptionError
 
 
-def run(gait: str, cycles: int, **values: float | str | int) -> RunResult:
+def run(gait: str, cycles: int, **values: float | str | int | list[float]) -> RunResult:
     config = RunConfig.from_cli([], [], {"model": "rolling", "gait": gait, "cycles": cycles,
                                          **ROLLING_GAINS, **values})
     return run_offline(config, default_duration(config, 0.5))
@@ -64,6 +64,6 @@ def test_summary_reports_true_estimated_and_rest_equivalent_translation() -> Non
 
 
 def test_a_run_that_tips_over_stops_with_which_and_when() -> None:
-    """A top-heavy robot (hull centre of mass near B, heavy legs up) falls over its rim."""
-    with pytest.raises(AssumptionError, match=r"^tip-over at t = \d+\.\d{3} s"):
-        run("gait3", 20, hull_com_depth=0.002, leg_mass=1.0)
+    """A top-heavy robot (hull centre of mass near B) started off its upright pose falls over."""
+    with pytest.raises(AssumptionError, match=r"^tip-over at t = 1\.\d{3} s"):
+        run("gait3", 10, hull_com_depth=0.002, initial_pitch=[0.5])

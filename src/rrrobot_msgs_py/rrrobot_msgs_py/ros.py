@@ -306,7 +306,8 @@ class StopRequest:
 
 
 def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -> int:
-    """The body of every node's ``main()``: init, spin, clean shutdown on Ctrl-C or SIGTERM.
+    """The body of every node's ``main()``: init, spin, clean shutdown on Ctrl-C or SIGTERM,
+    or when the node sets an ``exit_reason`` (printed, exit status 1).
 
     rclpy's own signal handler would shut the context down before the node can say goodbye;
     instead a signal only sets a flag, the spin loop (which wakes every 0.1 s) ends, the
@@ -326,8 +327,12 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
         node = node_factory()
         executor = make_executor()
         executor.add_node(node)
-        while rclpy.ok() and not stop.requested:
+        while rclpy.ok() and not stop.requested and getattr(node, "exit_reason", None) is None:
             executor.spin_once(timeout_sec=0.1)
+        reason = getattr(node, "exit_reason", None)
+        if reason is not None:  # the node ended its own run (a simulation that cannot go on)
+            print(reason, file=sys.stderr)
+            status = 1
     except ExternalShutdownException:
         pass
     except SystemExit as exc:

@@ -85,6 +85,8 @@ class SimulatorNode(Node):
                            if self.sim.state.position is not None else None)
         self._next_contact_report_ns = 0
         self._friction_warnings = 0
+        self.exit_reason: str | None = None
+        """Set when the run cannot go on (a broken model assumption); spin_node then exits."""
         self.create_subscription(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS, self._on_command,
                                  topic_qos(names.JOINT_COMMANDS), raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -206,7 +208,9 @@ class SimulatorNode(Node):
             # The model no longer describes the robot: report it and end the run.
             self.diagnostics.report(DiagnosticStatusMsg.ERROR, "model assumption", str(exc),
                                     self.sim.state.time_ns)
-            raise SystemExit(f"simulator: {exc}") from None
+            self.paused = True
+            self.exit_reason = f"simulator: {exc}"
+            return
         except DivergenceError as exc:
             self.diagnostics.report(DiagnosticStatusMsg.ERROR, "divergence",
                                     f"{exc}; reset to rest at the initial pose, time runs on",
