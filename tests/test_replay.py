@@ -27,7 +27,7 @@ TORQUE_TOLERANCE_NM = 0.0  # the same code on the same doubles: exact
 
 
 def test_golden_bags_exist_and_are_small() -> None:
-    assert len(GOLDEN) >= 3
+    assert len(GOLDEN) >= 4
     assert sum(p.stat().st_size for p in GOLDEN) < 2 * 2**20
 
 
@@ -58,8 +58,10 @@ def test_resimulation_from_the_bag_matches(bag: Path, tmp_path: Path) -> None:
                          timeout=300, check=False)
     assert out.returncode == 0, out.stderr
     old, new = BagReader(bag), BagReader(tmp_path / "again.mcap")
-    for topic in (names.JOINT_STATES, names.JOINT_COMMANDS, names.GAIT_REFERENCE, names.IMU, names.ODOM):
+    for topic in (names.JOINT_STATES, names.JOINT_COMMANDS, names.GAIT_REFERENCE, names.IMU, names.ODOM,
+                  names.GROUND_TRUTH):
         resolved = names.resolve(topic)
+        assert (resolved in old.info.topics) == (resolved in new.info.topics), topic
         before = [m.data for m in old.messages([resolved])]
         after = [m.data for m in new.messages([resolved])]
         assert before == after, f"{topic} changed: physics or controller differ from {bag.name}"

@@ -15,4 +15,6 @@ common=(-q -p publish_rate:=100.0)
   -o bags/gait1_roll_yaw.mcap
 "$rrrobot" simulate --model roll_yaw --gait gait3 --duration 4.0 "${common[@]}" \
   -p roll_damping:=1.0 -p yaw_damping:=1.0 -o bags/gait3_roll_yaw_damped.mcap
+"$rrrobot" simulate --model rolling --gait gait3 --duration 3.0 "${common[@]}" \
+  -p kp:=20.0 -p kd:=0.4 -p roll_damping:=1.0 -p yaw_damping:=1.0 -o bags/gait3_rolling.mcap
 ls -l bags/*.mcap

@@ -19,8 +19,10 @@ SIMULATED_SENSOR_VARIANCE = 1e-12
 def quaternion(roll: float, yaw: float, pitch: float = 0.0) -> tuple[float, float, float, float]:
     """(x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll) (pitch is 0 in the pinned models)."""
     cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    if pitch == 0.0:  # the pinned models: the same bits as ever (no -0.0 from the pitch terms)
+        return (sr * cy, sr * sy, cr * sy, cr * cy)
+    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
     return (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
             cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
 
