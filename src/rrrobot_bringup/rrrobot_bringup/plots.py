@@ -13,8 +13,10 @@ from rrrobot_bringup.offline import RunResult
 
 
 def plot_run(result: RunResult, path: Path, title: str | None = None) -> Path:
-    """Legs, attitude, the roll-yaw loop and the eq.-(5) path of one run, as a PNG; for the
-    rolling model also pitch, the true path of B and its rest-equivalent path."""
+    """Legs, attitude, the roll-yaw loop and the eq.-(5) path of one run, as a PNG (the rolling
+    model: :func:`plot_rolling_run`)."""
+    if result.position is not None:
+        return plot_rolling_run(result, path, title)
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
     t = result.time
     ax = axes[0, 0]
@@ -27,8 +29,6 @@ def plot_run(result: RunResult, path: Path, title: str | None = None) -> Path:
     ax = axes[0, 1]
     ax.plot(t, result.roll * 1e3, label=r"roll $\theta_1$")
     ax.plot(t, result.yaw * 1e3, label=r"yaw $\theta_2$")
-    if result.pitch is not None:
-        ax.plot(t, (result.pitch - result.pitch[0]) * 1e3, label="pitch - pitch(0)")
     ax.set(xlabel="time [s]", ylabel="attitude [mrad]", title="Body attitude")
     ax.legend(fontsize=8)
     ax = axes[1, 0]
@@ -38,20 +38,60 @@ def plot_run(result: RunResult, path: Path, title: str | None = None) -> Path:
     ax.set(xlabel="roll [mrad]", ylabel="yaw [mrad]", title="Roll-yaw space")
     ax.legend(fontsize=8)
     ax = axes[1, 1]
-    if result.position is not None and result.rest_position is not None:
-        ax.plot(result.position[:, 0] * 1e3, result.position[:, 1] * 1e3, lw=0.4, label="true B")
-        ax.plot(result.rest_position[:, 0] * 1e3, result.rest_position[:, 1] * 1e3, lw=1.2,
-                label="rest-equivalent")
-    ax.plot(result.odom[:, 0] * 1e3, result.odom[:, 1] * 1e3, "--" if result.position is not None else "-",
-            lw=0.8, label="eq. (5)")
+    ax.plot(result.odom[:, 0] * 1e3, result.odom[:, 1] * 1e3, lw=0.8)
     ax.plot([0.0], [0.0], "go")
-    ax.set(xlabel="X [mm]", ylabel="Y [mm]", aspect="equal",
-           title="Translation" if result.position is not None else "Translation, eq. (5)")
-    if result.position is not None:
-        ax.legend(fontsize=8)
+    ax.set(xlabel="X [mm]", ylabel="Y [mm]", title="Translation, eq. (5)", aspect="equal")
     ax.ticklabel_format(useOffset=False)
     cfg = result.config
     fig.suptitle(title or f"{cfg.gait['gait']} on the {cfg.simulator['model']} model")
+    return save_figure(fig, path)
+
+
+def plot_rolling_run(result: RunResult, path: Path, title: str | None = None) -> Path:
+    """The rolling model's run: legs, roll and yaw, pitch, the roll-yaw loop, where B went (true,
+    rest-equivalent, eq. (5)), and the rest-equivalent path against eq. (5) alone."""
+    position, rest, pitch = result.position, result.rest_position, result.pitch
+    assert position is not None and rest is not None and pitch is not None
+    fig, axes = plt.subplots(2, 3, figsize=(15.5, 8))
+    t = result.time
+    ax = axes[0, 0]
+    ax.plot(t, result.legs[:, 0], lw=0.6, label=r"$\phi_1$")
+    ax.plot(t, result.legs[:, 1], lw=0.6, label=r"$\phi_2$")
+    ax.set(xlabel="time [s]", ylabel="leg angle [rad]", title="Legs")
+    ax.legend(loc="upper right", fontsize=8)
+    ax = axes[0, 1]
+    ax.plot(t, result.roll * 1e3, lw=0.6, label="roll")
+    ax.plot(t, result.yaw * 1e3, lw=0.8, label="yaw")
+    ax.set(xlabel="time [s]", ylabel="attitude [mrad]", title="Roll and yaw")
+    ax.legend(fontsize=8)
+    ax = axes[0, 2]
+    ax.plot(t, (pitch - pitch[0]) * 1e3, lw=0.6)
+    ax.set(xlabel="time [s]", ylabel="pitch - pitch(0) [mrad]",
+           title=f"Pitch (pitch(0) = {pitch[0]:.4f} rad, the static equilibrium)")
+    ax = axes[1, 0]
+    ax.plot(result.roll * 1e3, result.yaw * 1e3, lw=0.5)
+    ax.plot(result.roll[:1] * 1e3, result.yaw[:1] * 1e3, "go", label="start")
+    ax.plot(result.roll[-1:] * 1e3, result.yaw[-1:] * 1e3, "rs", label="end")
+    ax.set(xlabel="roll [mrad]", ylabel="yaw [mrad]", title="Roll-yaw space")
+    ax.legend(fontsize=8)
+    ax = axes[1, 1]
+    ax.plot(position[:, 0] * 1e3, position[:, 1] * 1e3, lw=0.3, label="true B (rocking)")
+    ax.plot(rest[:, 0] * 1e3, rest[:, 1] * 1e3, lw=1.2, label="rest-equivalent")
+    ax.plot(result.odom[:, 0] * 1e3, result.odom[:, 1] * 1e3, "--", lw=1.0, label="eq. (5)")
+    ax.plot([0.0], [0.0], "go")
+    ax.set(xlabel="x [mm]", ylabel="y [mm]", title="Where B went (world)")
+    ax.legend(fontsize=8)
+    ax = axes[1, 2]
+    ax.plot(rest[:, 0] * 1e3, rest[:, 1] * 1e3, lw=1.0, color="C1", label="rest-equivalent")
+    ax.plot(result.odom[:, 0] * 1e3, result.odom[:, 1] * 1e3, "--", lw=1.0, color="C2", label="eq. (5)")
+    ax.plot(rest[-1:, 0] * 1e3, rest[-1:, 1] * 1e3, "s", color="C1")
+    ax.plot(result.odom[-1:, 0] * 1e3, result.odom[-1:, 1] * 1e3, "s", color="C2")
+    ax.plot([0.0], [0.0], "go")
+    ax.set(xlabel="x [mm]", ylabel="y [mm]", title="Net locomotion: rest-equivalent vs eq. (5)",
+           aspect="equal")
+    ax.legend(fontsize=8)
+    cfg = result.config
+    fig.suptitle(title or f"{cfg.gait['gait']} on the rolling model")
     return save_figure(fig, path)
 
 

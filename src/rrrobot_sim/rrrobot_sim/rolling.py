@@ -134,6 +134,28 @@ def _compiled() -> Any:
     return _generated_rolling_numba
 
 
+@dataclass(frozen=True)
+class Observation:
+    """What the model says about one state under the applied torques (SI units).
+
+    Attributes
+    ----------
+    derivative:
+        (x_dot, y_dot, u_dot): m/s, then rad/s^2.
+    contact_force:
+        The floor's force on the robot in base_link, N.
+    specific_force:
+        An accelerometer at B in base_link, R^T (a_B + g e_z), m/s^2: (0, 0, +g) at rest, level.
+    leg_heights:
+        Each leg mass's height above the floor, m.
+    """
+
+    derivative: State
+    contact_force: tuple[float, float, float]
+    specific_force: tuple[float, float, float]
+    leg_heights: tuple[float, float]
+
+
 class RollingModel:
     """The rolling model with fixed parameters.
 
@@ -162,7 +184,7 @@ class RollingModel:
         kernel = _compiled() if compiled else reference
         self._rk4: Callable[..., tuple[State, float, float]] = kernel.rolling_rk4_steps
         self._derivative: Callable[..., State] = kernel.rolling_derivative
-        self._contact: Callable[..., State] = kernel.rolling_contact_force
+        self._observation: Callable[..., State] = kernel.rolling_observation
 
     def rk4_steps(self, state: Sequence[float], tau1: float, tau2: float, h: float, count: int,
                   torque_limit: float, max_speed: float, damping: float, coulomb: float,
@@ -216,10 +238,12 @@ class RollingModel:
         kinetic, potential = reference.rolling_energy(*state, self._p)
         return float(kinetic), float(potential)
 
-    def contact_force(self, state: Sequence[float], derivative: Sequence[float]) -> tuple[float, float, float]:
-        """The floor's force on the robot in base_link, N, given :meth:`derivative` at ``state``."""
-        fx, fy, fz = self._contact(*state, *derivative[2:], self._p)
-        return float(fx), float(fy), float(fz)
+    def observe(self, state: Sequence[float], tau1: float, tau2: float) -> Observation:
+        """Accelerations, contact force, accelerometer and leg heights at ``state`` under the
+        applied leg torques (N m), in one call of the generated code."""
+        v = self._observation(*(float(x) for x in state), float(tau1), float(tau2), self._p)
+        return Observation(derivative=tuple(v[:7]), contact_force=(v[7], v[8], v[9]),
+                           specific_force=(v[10], v[11], v[12]), leg_heights=(v[13], v[14]))
 
     def body_angular_velocity(self, state: Sequence[float]) -> tuple[float, float, float]:
         """omega in base_link, rad/s."""
@@ -230,35 +254,6 @@ class RollingModel:
         wx, wy, _ = world_angular_velocity(*state[2:5], *state[7:10])
         radius = self.parameters.radius
         return (radius * wy, -radius * wx)
-
-    def specific_force(self, state: Sequence[float], derivative: Sequence[float]) -> tuple[float, float, float]:
-        """What an accelerometer at B reads in base_link, R^T (a_B + g e_z), m/s^2.
-
-        a_B = alpha x (R e_z) (the constraint differentiated), alpha the world angular
-        acceleration; at rest and level this is (0, 0, +g).
-        """
-        roll, pitch, yaw = state[2:5]
-        roll_rate, pitch_rate, yaw_rate = state[7:10]
-        roll_acc, pitch_acc = derivative[2], derivative[3]
-        cp, sp, cy, sy = math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-        alpha_x = (roll_acc * cp * cy - roll_rate * pitch_rate * sp * cy - roll_rate * yaw_rate * cp * sy
-                   - pitch_acc * sy - pitch_rate * yaw_rate * cy)
-        alpha_y = (roll_acc * cp * sy - roll_rate * pitch_rate * sp * sy + roll_rate * yaw_rate * cp * cy
-                   + pitch_acc * cy - pitch_rate * yaw_rate * sy)
-        radius = self.parameters.radius
-        world = (radius * alpha_y, -radius * alpha_x, self.parameters.gravity)
-        return rotate_to_body(roll, pitch, yaw, world)
-
-    def leg_clearance(self, state: Sequence[float]) -> tuple[float, float]:
-        """Height of each leg mass above the floor, m."""
-        roll, pitch = state[2], state[3]
-        up = up_in_body(roll, pitch)
-        r = self.parameters.robot
-        heights = []
-        for phi, side in ((state[5], 1.0), (state[6], -1.0)):
-            point = (r.leg_length * math.cos(phi), side * r.hip_offset, r.leg_length * math.sin(phi))
-            heights.append(self.parameters.radius + sum(a * b for a, b in zip(up, point, strict=True)))
-        return (heights[0], heights[1])
 
     def rest_equivalent_position(self, state: Sequence[float], reference_pitch: float) -> tuple[float, float]:
         """:func:`rest_equivalent_xy` of a state, m."""
@@ -356,14 +351,14 @@ class ContactWatch:
         self.friction_warnings = 0
         self._exceeding = False
 
-    def check(self, time: float, state: Sequence[float], derivative: Sequence[float]) -> ContactReport:
-        """The report at ``state`` with ``derivative`` (the model's, under the applied torques)."""
-        fx, fy, fz = self.model.contact_force(state, derivative)
+    def check(self, time: float, state: Sequence[float], observation: Observation) -> ContactReport:
+        """The report at ``state`` from the model's ``observation`` of it."""
+        fx, fy, fz = observation.contact_force
         up = up_in_body(state[2], state[3])
         normal = fx * up[0] + fy * up[1] + fz * up[2]
         tangential = math.sqrt(max(0.0, fx * fx + fy * fy + fz * fz - normal * normal))
         angle = tilt(state[2], state[3])
-        clearance = self.model.leg_clearance(state)
+        clearance = observation.leg_heights
         if not normal > 0.0:
             raise AssumptionError(f"lift-off at t = {time:.3f} s: the floor would have to pull "
                                       f"(normal force {normal:.3g} N)")

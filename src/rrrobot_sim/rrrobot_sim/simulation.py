@@ -184,9 +184,9 @@ class Simulation:
         inertia = model.parameters.leg_inertia
         applied = tuple(d.motor_torque(c, rate) + d.friction(rate, h, inertia)
                         for c, rate in zip(command, model.legs(self._x), strict=True))
-        derivative = model.derivative(self._x, applied[0], applied[1])
-        self._specific_force = model.specific_force(self._x, derivative)
-        self._contact = self._watch.check(self._time_ns / NANOSECONDS, self._x, derivative)
+        observation = model.observe(self._x, applied[0], applied[1])
+        self._specific_force = observation.specific_force
+        self._contact = self._watch.check(self._time_ns / NANOSECONDS, self._x, observation)
 
     @property
     def contact_watch(self) -> ContactWatch | None:

@@ -72,7 +72,7 @@ def test_embedded_and_multiplier_forms_agree(multiplier: Callable[..., Any]) -> 
         derivative = model.derivative(state, *tau)
         np.testing.assert_allclose(derivative[2:], accelerations[3:], rtol=1e-9, atol=1e-9)
         # The generated contact force (Newton on the whole robot) is the multiplier.
-        world = rotation(*state[2:5]) @ np.array(model.contact_force(state, derivative))
+        world = rotation(*state[2:5]) @ np.array(model.observe(state, *tau).contact_force)
         np.testing.assert_allclose(world, contact, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(accelerations[2], 0.0, atol=1e-9)  # B stays at height R
 
@@ -227,8 +227,7 @@ def test_specific_force_reads_plus_g_at_rest_and_matches_the_motion() -> None:
     level = model.rest_state((math.pi / 2, math.pi / 2))
     assert abs(level[3]) < 1e-15
     tau = holding_torques(model, level)
-    np.testing.assert_allclose(model.specific_force(level, model.derivative(level, *tau)), (0.0, 0.0, 9.81),
-                               atol=1e-12)
+    np.testing.assert_allclose(model.observe(level, *tau).specific_force, (0.0, 0.0, 9.81), atol=1e-12)
     # Moving: R^T (a_B + g e_z) with a_B from differences of B's velocity.
     state, h = random_state(), 1e-5
     derivative = model.derivative(state, 0.1, 0.2)
@@ -236,7 +235,7 @@ def test_specific_force_reads_plus_g_at_rest_and_matches_the_motion() -> None:
     ahead, behind = (tuple(v + sign * h * r for v, r in zip(state, rates, strict=True)) for sign in (1, -1))
     acceleration = (np.array(model.velocity(ahead)) - np.array(model.velocity(behind))) / (2 * h)
     expected = rotate_to_body(*state[2:5], (acceleration[0], acceleration[1], 9.81))
-    np.testing.assert_allclose(model.specific_force(state, derivative), expected, rtol=1e-7, atol=1e-7)
+    np.testing.assert_allclose(model.observe(state, 0.1, 0.2).specific_force, expected, rtol=1e-7, atol=1e-7)
 
 
 def inertia_about_contact(model: RollingModel, axis: int) -> float:
@@ -290,30 +289,30 @@ def test_watch_stops_on_lift_off_tip_over_and_leg_in_the_floor() -> None:
     model = RollingModel()
     watch = ContactWatch(model)
     rest = model.rest_state((math.pi / 2, math.pi / 2))
-    report = watch.check(0.0, rest, model.derivative(rest, *holding_torques(model, rest)))
+    report = watch.check(0.0, rest, model.observe(rest, *holding_torques(model, rest)))
     total_weight = 9.81 * (3 * 3.0 + 2 * 0.2 + 1.0)
     assert report.normal_force == pytest.approx(total_weight)
     assert report.friction_ratio < 1e-12 and not report.friction_exceeded
     with pytest.raises(AssumptionError, match=r"lift-off at t = 1\.250 s"):
         lifting = model.rest_state((0.0, 0.0), pitch=0.0)
-        watch.check(1.25, lifting, model.derivative(lifting, -100.0, -100.0))
+        watch.check(1.25, lifting, model.observe(lifting, -100.0, -100.0))
     tipped = (0.0, 0.0, 1.6, 0.0, 0.0, math.pi / 2, math.pi / 2, 0.0, 0.0, 0.0, 0.0, 0.0)
     with pytest.raises(AssumptionError, match=r"tip-over at t = 2\.000 s"):
-        watch.check(2.0, tipped, model.derivative(tipped, 0.0, 0.0))
+        watch.check(2.0, tipped, model.observe(tipped, 0.0, 0.0))
     small = RollingModel(RollingParameters(robot=RobotParameters(leg_length=0.15), hull_radius=0.1,
                                            hull_com_depth=0.03))
     down = small.rest_state((-math.pi / 2, math.pi / 2), pitch=0.0)
     with pytest.raises(AssumptionError, match=r"leg 1 through the floor at t = 3\.000 s"):
-        ContactWatch(small).check(3.0, down, small.derivative(down, 0.0, 0.0))
+        ContactWatch(small).check(3.0, down, small.observe(down, 0.0, 0.0))
 
 
 def test_watch_flags_friction_need_once_per_episode() -> None:
     model = RollingModel(RollingParameters(friction_coefficient=0.01))
     watch = ContactWatch(model)
     state = model.rest_state((0.0, math.pi / 2), pitch=0.0)  # off equilibrium: it rocks
-    derivative = model.derivative(state, 0.0, 0.0)
-    assert watch.check(0.0, state, derivative).friction_exceeded
-    assert watch.check(0.005, state, derivative).friction_exceeded
+    observation = model.observe(state, 0.0, 0.0)
+    assert watch.check(0.0, state, observation).friction_exceeded
+    assert watch.check(0.005, state, observation).friction_exceeded
     assert watch.friction_warnings == 1 and watch.worst_friction_ratio > 0.01
 
 

@@ -149,6 +149,10 @@ class Embedded:
     contact_force_body:
         The floor's force on the robot in base_link, as a function of (q, u, u_dot) with the
         accelerations ``accelerations``: sum m (a + g g_b) (Newton for the whole robot).
+    specific_force_body:
+        What an accelerometer at B reads in base_link, a_B + g g_b, of (q, u, u_dot).
+    leg_heights:
+        Each leg mass's height above the floor, R + g_b . r, of q.
     kinetic_energy, potential_energy:
         T(q, u) and V(q) (zero at B's height and the floor), J.
     """
@@ -157,6 +161,8 @@ class Embedded:
     forcing: sp.Matrix
     kinematics: sp.Matrix
     contact_force_body: sp.Matrix
+    specific_force_body: sp.Matrix
+    leg_heights: sp.Matrix
     kinetic_energy: sp.Expr
     potential_energy: sp.Expr
 
@@ -173,12 +179,16 @@ def embedded() -> Embedded:
     force = sp.zeros(3, 1)
     kinetic = sp.Integer(0)
     potential = sp.Integer(0)
-    for m, r in point_masses():
-        # Velocity of the mass: omega_b x (its position from the contact point) + its own rate.
+    def acceleration_plus_gravity(r: sp.Matrix) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
+        """(velocity, partial velocities, body components of a + g e_z less the u_dot part)
+        of the body point or mass at ``r`` in base_link."""
+        # Velocity: omega_b x (its position from the contact point) + its own rate.
         velocity = omega.cross(r + hull_radius * up) + _rate(r)
-        partials = velocity.jacobian(speeds)
-        # Acceleration, less the u_dot part, plus gravity: body components of a + g e_z.
         rest = _rate(velocity) + omega.cross(velocity) + gravity * up
+        return velocity, velocity.jacobian(speeds), rest
+
+    for m, r in point_masses():
+        velocity, partials, rest = acceleration_plus_gravity(r)
         mass += m * partials.T * partials
         forcing -= m * partials.T * rest
         force += m * (partials * u_dot + rest)
@@ -191,8 +201,11 @@ def embedded() -> Embedded:
     kinetic += (omega.T * inertia * omega)[0, 0] / 2
     damping_torque = -sp.diag(*DAMPING) * omega
     forcing += omega_partials.T * damping_torque + sp.Matrix([0, 0, 0, tau1, tau2])
+    _, partials, rest = acceleration_plus_gravity(sp.zeros(3, 1))
+    heights = sp.Matrix([hull_radius + (up.T * r)[0, 0] for _, r in point_masses()[3:5]])
     return Embedded(mass_matrix=mass, forcing=forcing, kinematics=kinematic_map(),
-                    contact_force_body=force, kinetic_energy=kinetic, potential_energy=potential)
+                    contact_force_body=force, specific_force_body=partials * u_dot + rest,
+                    leg_heights=heights, kinetic_energy=kinetic, potential_energy=potential)
 
 
 @dataclass(frozen=True)
