@@ -86,10 +86,13 @@ def test_figures(tmp_path: Path) -> None:
     produced = {p.name for p in (tmp_path / "figs").iterdir()}
     for name in ("fig10_yaw_bracket.png", "fig12_inertias.png", "fig13_gait1_legs.png",
                  "fig14_gait1_attitude.png", "fig15_gait2_legs.png", "fig16_gait2_attitude.png",
-                 "fig17_gait3.png", "results.csv", "results.md"):
+                 "fig17_gait3.png", "results.csv", "results.md", "rolling_gait3_paths.png",
+                 "rolling_gait3_attitude.png", "rolling_results.csv", "rolling_results.md"):
         assert name in produced
     table = (tmp_path / "figs" / "results.md").read_text()
     assert "gait2_prime" in table and "gait3" in table
+    rolling = (tmp_path / "figs" / "rolling_results.md").read_text()
+    assert rolling.count("| gait3 | 80 |") == 3  # each damping case
 
 
 def test_record_refuses_bad_topic_names(tmp_path: Path) -> None:

@@ -19,6 +19,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from rrrobot_bringup.config import RunConfig
+from rrrobot_bringup.figures_rolling import DAMPING_CASES, ROLLING_GAITS, make_rolling_figures
 from rrrobot_bringup.offline import RunResult, default_duration, run_offline
 from rrrobot_bringup.plots import plot_run, save_figure
 from rrrobot_gaits.gaits import make_gait
@@ -130,10 +131,11 @@ def _yaw_bracket_figure(result: RunResult, path: Path) -> Path:
 
 
 def make_figures(out: Path, progress: Callable[[float, float], None] | None = None) -> list[Path]:
-    """Run everything and write the PNGs, ``results.csv`` and ``results.md`` into ``out``."""
+    """Run everything and write the PNGs, ``results.csv`` and ``results.md`` into ``out``, then
+    the rolling model's runs (:mod:`rrrobot_bringup.figures_rolling`)."""
     out.mkdir(parents=True, exist_ok=True)
     runs: dict[tuple[str, str], RunResult] = {}
-    total = len(TABLE_RUNS)
+    total = len(TABLE_RUNS) + len(ROLLING_GAITS) * len(DAMPING_CASES)
     for k, (gait, model, cycles, damping) in enumerate(TABLE_RUNS):
         runs[(gait, model)] = closed_loop(gait, model, cycles, damping)
         if progress:
@@ -182,4 +184,7 @@ def make_figures(out: Path, progress: Callable[[float, float], None] | None = No
         writer.writerows(rows)
     md_path = out / "results.md"
     md_path.write_text("\n".join(lines) + "\n")
-    return [*written, csv_path, md_path]
+    done = len(TABLE_RUNS)
+    rolling = make_rolling_figures(
+        out, progress=(lambda k, _n: progress(done + k, total)) if progress else None)
+    return [*written, csv_path, md_path, *rolling]

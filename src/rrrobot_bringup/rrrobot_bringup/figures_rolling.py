@@ -41,7 +41,8 @@ def rolling_config(gait: str, cycles: int, damping: tuple[float, float, float]) 
                                        "yaw_damping": damping[2], **ROLLING_GAINS})
 
 
-def rolling_run(gait: str, cycles: int, damping: tuple[float, float, float], settle: float = 1.0) -> RunResult:
+def rolling_run(gait: str, cycles: int, damping: tuple[float, float, float],
+                settle: float = 1.0) -> RunResult:
     config = rolling_config(gait, cycles, damping)
     return run_offline(config, default_duration(config, settle))
 

@@ -187,8 +187,9 @@ class SimulatorNode(Node):
             limit = self.params.values["friction_coefficient"]
             self.diagnostics.report(
                 DiagnosticStatusMsg.WARN, "friction",
-                f"rolling without slip needs a friction ratio of {c.friction_ratio:.3f} at t = {c.time:.3f} s, "
-                f"above friction_coefficient {limit:g}: a real floor would let the hull slip",
+                f"rolling without slip needs a friction ratio of {c.friction_ratio:.3f} at "
+                f"t = {c.time:.3f} s, above friction_coefficient {limit:g}: a real floor would let "
+                "the hull slip",
                 s.time_ns, {"friction_ratio": f"{c.friction_ratio:.4f}"})
         if s.time_ns >= self._next_contact_report_ns:
             self._next_contact_report_ns = s.time_ns + CONTACT_REPORT_PERIOD_NS
