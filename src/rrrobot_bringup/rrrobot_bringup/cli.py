@@ -95,6 +95,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         from rrrobot_bringup.plots import plot_run
 
         print(f"  plot                     {plot_run(result, Path(args.plot))}")
+    if result.stopped:
+        print(f"rrrobot simulate: stopped: {result.stopped}", file=sys.stderr)
+        return 1
     return 0
 
 

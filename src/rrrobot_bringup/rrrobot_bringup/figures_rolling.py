@@ -68,6 +68,8 @@ def steady_translation(result: RunResult, cycles: int) -> SteadyTranslation:
     begin = -controller.gait_time(0.0)  # after the joining move, if any
     first = math.floor(STEADY_FROM * cycles)
     t0, t1 = begin + first * gait.period, begin + cycles * gait.period
+    if t1 > result.time[-1] + 1e-9:  # the run stopped before the window ended
+        return SteadyTranslation(first, cycles, math.nan, math.nan)
     i0, i1 = (int(np.searchsorted(result.time, t)) for t in (t0, t1))
     i1 = min(i1, result.time.size - 1)
     delta = result.rest_position[i1] - result.rest_position[i0]
@@ -122,7 +124,7 @@ def make_rolling_figures(out: Path, progress: Callable[[float, float], None] | N
     rows: list[dict[str, str | int | float]] = []
     lines = ["| gait | cycles | damping | true x, y [mm] | rest-equivalent x, y [mm] | "
              "eq. (5) x, y [mm] | eq. (5) error [mm] | steady per cycle along, across [um] | "
-             "final yaw [mrad] | peak friction ratio |", "|" + "---|" * 10]
+             "final yaw [mrad] | peak friction ratio | note |", "|" + "---|" * 11]
     for gait, cycles in ROLLING_GAITS:
         for label in DAMPING_CASES:
             r = runs[(gait, label)]
@@ -138,12 +140,14 @@ def make_rolling_figures(out: Path, progress: Callable[[float, float], None] | N
                 "steady_along_m_per_cycle": steady.along, "steady_across_m_per_cycle": steady.across,
                 "steady_cycles": f"{steady.first}-{steady.last}",
                 "final_yaw_rad": float(r.yaw[-1]), "peak_friction_ratio": r.peak_friction_ratio,
+                "stopped": r.stopped or "",
             })
             lines.append(
                 f"| {gait} | {cycles} | {label} | {true[0] * 1e3:+.4f}, {true[1] * 1e3:+.4f} | "
                 f"{rest[0] * 1e3:+.4f}, {rest[1] * 1e3:+.4f} | {odom[0] * 1e3:+.4f}, {odom[1] * 1e3:+.4f} | "
                 f"{error * 1e3:.4f} | {steady.along * 1e6:+.3f}, {steady.across * 1e6:+.3f} "
-                f"({steady.first}-{steady.last}) | {r.yaw[-1] * 1e3:+.3f} | {r.peak_friction_ratio:.4f} |")
+                f"({steady.first}-{steady.last}) | {r.yaw[-1] * 1e3:+.3f} | {r.peak_friction_ratio:.4f} | "
+                f"{'stopped: ' + r.stopped if r.stopped else ''} |")
     csv_path = out / "rolling_results.csv"
     with csv_path.open("w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(rows[0]))

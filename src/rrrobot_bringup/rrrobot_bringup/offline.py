@@ -26,7 +26,7 @@ from rrrobot_msgs_py.qos import TOPIC_QOS
 from rrrobot_msgs_py.timing import RateLimiter
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import rolling
-from rrrobot_sim.simulation import NANOSECONDS, SimulationState
+from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, SimulationState
 
 RECORDED_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
                    names.GAIT_REFERENCE, names.ODOM)
@@ -61,6 +61,8 @@ class RunResult:
     position: NDArray[np.float64] | None = None
     peak_friction_ratio: float = float("nan")
     friction_warnings: int = 0
+    stopped: str | None = None
+    """Why the run ended early (the rolling model's assumptions broke: which and when)."""
 
     @property
     def rest_position(self) -> NDArray[np.float64] | None:
@@ -122,6 +124,7 @@ def run_offline(
     columns = np.empty((steps + 1, 16))
     state: SimulationState = simulation.state
     wall_start = time.perf_counter()
+    stopped: str | None = None
     report_every = max(1, steps // 100)
     for k in range(steps + 1):
         t_ns = state.time_ns
@@ -152,7 +155,12 @@ def run_offline(
                 t_ns, reference.position, reference.velocity).encode())
         if k == steps:
             break
-        state = simulation.advance(torques, step_ns)
+        try:
+            state = simulation.advance(torques, step_ns)
+        except AssumptionError as exc:  # the model no longer holds: the run ends here
+            stopped = str(exc)
+            columns = columns[:k + 1]
+            break
         if progress is not None and k % report_every == 0:
             progress(state.time, steps * step_ns / NANOSECONDS)
     wall = time.perf_counter() - wall_start
@@ -164,7 +172,7 @@ def run_offline(
         pitch=columns[:, 13] if has_position else None,
         position=columns[:, 14:16] if has_position else None,
         peak_friction_ratio=watch.worst_friction_ratio if watch else float("nan"),
-        friction_warnings=watch.friction_warnings if watch else 0,
+        friction_warnings=watch.friction_warnings if watch else 0, stopped=stopped,
     )
 
 

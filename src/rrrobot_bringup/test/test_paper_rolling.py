@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -10,7 +11,6 @@ import pytest
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.figures_rolling import ROLLING_GAINS
 from rrrobot_bringup.offline import RunResult, default_duration, run_offline, summary
-from rrrobot_sim.rolling import AssumptionError
 
 
 def run(gait: str, cycles: int, **values: float | str | int | list[float]) -> RunResult:
@@ -65,5 +65,7 @@ def test_summary_reports_true_estimated_and_rest_equivalent_translation() -> Non
 
 def test_a_run_that_tips_over_stops_with_which_and_when() -> None:
     """A top-heavy robot (hull centre of mass near B) started off its upright pose falls over."""
-    with pytest.raises(AssumptionError, match=r"^tip-over at t = 1\.\d{3} s"):
-        run("gait3", 10, hull_com_depth=0.002, initial_pitch=[0.5])
+    result = run("gait3", 10, hull_com_depth=0.002, initial_pitch=[0.5])
+    assert result.stopped is not None
+    assert re.match(r"^tip-over at t = 1\.\d{3} s", result.stopped)
+    assert result.time[-1] == pytest.approx(float(result.stopped.split()[4]), abs=0.006)

@@ -97,6 +97,8 @@ at ``physics_rate`` (about 3 mrad per ms); faster motion is split into shorter s
 keeps its accuracy whatever the rates."""
 MAX_SUBSTEP_FACTOR = 64
 """At most this many times the nominal steps per command; needing more is a divergence."""
+TIPPING_TILT = math.radians(60.0)
+"""A rolling model that diverges beyond this tilt is falling onto its rim, rad."""
 MAX_RATE = 1.0e4
 """Any rate beyond this (rad/s) is a diverged state, not motion a robot can have."""
 
@@ -254,19 +256,34 @@ class Simulation:
         if duration_ns <= 0:
             raise ValueError(f"duration must be positive, got {duration_ns} ns")
         command = self.limit(torques)
-        steps = self._steps(duration_ns)
-        h = duration_ns / NANOSECONDS / steps
-        d = self.drive
-        x, delivered1, delivered2 = self.model.rk4_steps(
-            self._x, command[0], command[1], h, steps, d.torque_limit, d.max_speed, d.damping,
-            d.coulomb, d.smoothing_speed(h, self.model.parameters.leg_inertia))
-        self._check(x)
+        try:
+            steps = self._steps(duration_ns)
+            h = duration_ns / NANOSECONDS / steps
+            d = self.drive
+            x, delivered1, delivered2 = self.model.rk4_steps(
+                self._x, command[0], command[1], h, steps, d.torque_limit, d.max_speed, d.damping,
+                d.coulomb, d.smoothing_speed(h, self.model.parameters.leg_inertia))
+            self._check(x)
+        except DivergenceError:
+            self._tipping_over()
+            raise
         self._x = list(x)
         self._time_ns += duration_ns
         self._effort = (delivered1 / steps, delivered2 / steps)
         if isinstance(self.model, RollingModel):
             self._observe(command, h)
         return self.state
+
+    def _tipping_over(self) -> None:
+        """A rolling body falling onto its rim diverges within a hold (Euler rates grow without
+        bound as pitch nears 90 deg): that is a tip-over, raised as one."""
+        if not isinstance(self.model, RollingModel):
+            return
+        tilt = rolling.tilt(self._x[2], self._x[3])
+        if tilt > TIPPING_TILT:
+            raise AssumptionError(f"tip-over at t = {self._time_ns / NANOSECONDS:.3f} s: tilt "
+                                  f"{math.degrees(tilt):.1f} deg and falling, the hull's rim reaches "
+                                  "the floor")
 
     def _steps(self, duration_ns: int) -> int:
         """RK4 steps for a hold: by ``physics_rate``, more while the state moves fast."""
