@@ -24,7 +24,8 @@ import numpy as np
 
 from rrrobot_bringup.config import RunConfig, make_controller
 from rrrobot_bringup.offline import run_offline
-from rrrobot_sim.rolling import RollingParameters
+from rrrobot_sim import configure
+from rrrobot_sim.rolling import RollingModel, RollingParameters
 
 SIM_SECONDS = 100.0
 CONTROL_RATE = 200.0
@@ -95,19 +96,18 @@ def run_mujoco(cfg: RunConfig, timeconst: float, timestep: float, seconds: float
     """Wall seconds and the final (x, y, roll, pitch, yaw)."""
     import mujoco
 
-    p = RollingParameters.from_values(cfg.simulator)
+    ours = configure.model(cfg.simulator)
+    assert isinstance(ours, RollingModel)
+    p = ours.parameters
     model = mujoco.MjModel.from_xml_string(mjcf(p, timeconst, timestep))
     data = mujoco.MjData(model)
     controller = make_controller(cfg.gait)
     legs0 = cfg.initial_legs()
-    from rrrobot_sim.rolling import RollingModel
-
-    pitch = RollingModel(p).equilibrium_pitch(legs0)
+    pitch = ours.rest_state(legs0)[3]
     leg_q = [model.joint(f"leg{i}_joint").qposadr[0] for i in (1, 2)]
     leg_v = [model.joint(f"leg{i}_joint").dofadr[0] for i in (1, 2)]
     data.qpos[3:7] = (math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0)
     data.qpos[leg_q[0]], data.qpos[leg_q[1]] = legs0
-    # Let the soft contact settle into its static sink first (legs held), so t = 0 starts at rest.
     mujoco.mj_forward(model, data)
     substeps = round(1.0 / (CONTROL_RATE * timestep))
     start = time.perf_counter()
