@@ -228,7 +228,8 @@ class RollingModel:
         return math.atan2(cx, -cz)
 
     def legs(self, x: Sequence[float]) -> tuple[float, float]:
-        """(phi1, phi2) of a state, or (phi1_rate, phi2_rate) of its speeds when given those."""
+        """The leg entries, last in q, in u and in a whole state: (phi1, phi2) of q, the leg
+        rates of u or of a state."""
         return (x[-2], x[-1])
 
     # -- quantities for outputs, diagnostics and tests ------------------------------------------

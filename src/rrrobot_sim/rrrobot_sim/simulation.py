@@ -185,7 +185,7 @@ class Simulation:
         d = self.drive
         inertia = model.parameters.leg_inertia
         applied = tuple(d.motor_torque(c, rate) + d.friction(rate, h, inertia)
-                        for c, rate in zip(command, model.legs(self._x), strict=True))
+                        for c, rate in zip(command, model.legs(self._x), strict=True))  # leg rates
         observation = model.observe(self._x, applied[0], applied[1])
         self._specific_force = observation.specific_force
         self._contact = self._watch.check(self._time_ns / NANOSECONDS, self._x, observation)
