@@ -127,6 +127,14 @@ class RollingParameters:
                 p.roll_damping, self.pitch_damping, p.yaw_damping)
 
 
+def _floats(state: Sequence[float]) -> tuple[float, ...]:
+    """``state`` as a tuple of floats, cheaply when it already holds only floats."""
+    values = tuple(state)
+    if all(type(v) is float for v in values):
+        return values
+    return tuple(float(v) for v in values)
+
+
 def _compiled() -> Any:
     # numba compiles (or loads its cache) on first use: only runs of this model pay for it.
     from rrrobot_sim import _generated_rolling_numba
@@ -191,8 +199,9 @@ class RollingModel:
                   smoothing: float) -> tuple[State, float, float]:
         """``count`` RK4 steps of ``h`` s with the leg commands (N m) held, the legs driven as
         in :class:`rrrobot_sim.actuator.LegDrive`: (state, sums of the delivered torques)."""
+        # Floats in, always: numba compiles a new specialization for every argument type.
         x, delivered1, delivered2 = self._rk4(
-            tuple(float(v) for v in state), float(tau1), float(tau2), float(h), int(count),
+            _floats(state), float(tau1), float(tau2), float(h), int(count),
             float(torque_limit), float(max_speed), float(damping), float(coulomb), float(smoothing),
             self._p)
         return tuple(x), float(delivered1), float(delivered2)
@@ -242,7 +251,7 @@ class RollingModel:
     def observe(self, state: Sequence[float], tau1: float, tau2: float) -> Observation:
         """Accelerations, contact force, accelerometer and leg heights at ``state`` under the
         applied leg torques (N m), in one call of the generated code."""
-        v = self._observation(*(float(x) for x in state), float(tau1), float(tau2), self._p)
+        v = self._observation(*_floats(state), float(tau1), float(tau2), self._p)
         return Observation(derivative=tuple(v[:7]), contact_force=(v[7], v[8], v[9]),
                            specific_force=(v[10], v[11], v[12]), leg_heights=(v[13], v[14]))
 
