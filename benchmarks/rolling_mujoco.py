@@ -22,8 +22,9 @@ import time
 
 import numpy as np
 
-from rrrobot_bringup.config import RunConfig, make_controller
+from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import run_offline
+from rrrobot_gaits.configure import controller as make_controller
 from rrrobot_sim import configure
 from rrrobot_sim.rolling import RollingModel, RollingParameters
 

@@ -20,9 +20,10 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rrrobot_bringup.config import RunConfig, make_controller
+from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult, default_duration, run_offline
 from rrrobot_bringup.plots import save_figure
+from rrrobot_gaits.configure import controller as make_controller
 
 ROLLING_GAINS = {"kp": 20.0, "kd": 0.4}
 """PD gains for the rolling model (the legs carry their weight)."""

@@ -43,6 +43,7 @@ def test_mirror_x_yaw_bracket_and_gait2_prime() -> None:
     assert np.max(np.abs(a.position)) > 1e-4
 
 
+@pytest.mark.slow
 def test_one_and_four_kilohertz_agree_on_100_s_of_gait3() -> None:
     """The result does not depend on the step: well under a micrometre after 100 s."""
     coarse = run("gait3", 80, physics_rate=1000.0)

@@ -139,7 +139,7 @@ SIMULATOR = _table(
     ParameterSpec("initial_leg_angles", [], "Leg angles (phi1, phi2) at rest at t = 0; empty: "
                   "the gait's start pose ((0, 0) for the simulator alone)", "rad", -100.0, 100.0,
                   length=2),
-    # The rolling model (DESIGN.md, "The rolling model"); the other models ignore these.
+    # The rolling model (docs/interface.md, "The rolling model"); the other models ignore these.
     ParameterSpec("hull_radius", 0.0, "Rolling: radius R of the hull's spherical underside, centred "
                   "at B (0: hip_offset)", "m", 0.0, 10.0, read_only=True),
     ParameterSpec("hull_mass", 1.0, "Rolling: hull mass m_h", "kg", 1e-4, 1000.0, read_only=True),

@@ -29,7 +29,7 @@ def robot_parameters(values: Mapping[str, Any]) -> RobotParameters:
 
 
 def rolling_parameters(values: Mapping[str, Any]) -> RollingParameters:
-    """0 and empty mean DESIGN.md's derived defaults (R = b, d_h = 3R/8, a hemisphere's inertia)."""
+    """0 and empty mean docs/interface.md's derived defaults (R = b, d_h = 3R/8, a hemisphere's inertia)."""
     inertia = values["hull_inertia"]
     return RollingParameters(
         robot=robot_parameters(values),

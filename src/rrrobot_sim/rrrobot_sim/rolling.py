@@ -1,6 +1,6 @@
 """The rolling model: the robot on its round hull, rolling without slip on the floor.
 
-Conventions are DESIGN.md's ("The rolling model"). The state is (q, u) with
+Conventions are docs/interface.md's ("The rolling model"). The state is (q, u) with
 q = (x, y, roll, pitch, yaw, phi1, phi2) and the independent speeds
 u = (roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate); x and y follow from the
 rolling constraint v_B = omega x (R e_z). The equations M(q) u_dot = F(q, u, tau) are
@@ -24,6 +24,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from rrrobot_msgs_py.parameters import SIMULATOR
 from rrrobot_sim import _generated_rolling as reference
 from rrrobot_sim.parameters import ParameterError, RobotParameters
 
@@ -69,12 +70,12 @@ class RollingParameters:
 
     robot: RobotParameters = field(default_factory=RobotParameters)
     hull_radius: float | None = None
-    hull_mass: float = 1.0
+    hull_mass: float = SIMULATOR["hull_mass"].default
     hull_com_depth: float | None = None
     hull_inertia: tuple[float, float, float] | None = None
-    gravity: float = 9.81
-    pitch_damping: float = 0.0
-    friction_coefficient: float = 0.5
+    gravity: float = SIMULATOR["gravity"].default
+    pitch_damping: float = SIMULATOR["pitch_damping"].default
+    friction_coefficient: float = SIMULATOR["friction_coefficient"].default
 
     def __post_init__(self) -> None:
         radius = self.robot.hip_offset if self.hull_radius is None else self.hull_radius

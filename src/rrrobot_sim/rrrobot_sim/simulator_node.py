@@ -171,7 +171,9 @@ class SimulatorNode(Node):
     def _publish_first_state(self, now: float) -> None:
         """Time (re)starts: publish once every reader is matched, so none misses this state."""
         assert self._first_state_due is not None
-        publishers = (self._clock_pub, self._state_pub, self._imu_pub)
+        publishers = [self._clock_pub, self._state_pub, self._imu_pub]
+        if self._truth_pub is not None:
+            publishers.append(self._truth_pub)
         if all(p.readers_matched() for p in publishers) or now >= self._first_state_due:
             self._first_state_due = None
             self._publish_state()

@@ -1,6 +1,6 @@
 """The rolling model's equations of motion, derived twice by independent routes.
 
-Geometry and conventions are DESIGN.md's ("The rolling model"): the body's underside is a
+Geometry and conventions are docs/interface.md's ("The rolling model"): the body's underside is a
 sphere of radius R (``hull_radius``) centred at B, rolling without slip on the floor z = 0
 under gravity; q = (x, y, roll, pitch, yaw, phi1, phi2) with attitude
 R = Rz(yaw) Ry(pitch) Rx(roll); the no-slip constraint v_B = omega x (R e_z) (omega the
@@ -48,7 +48,7 @@ roll_damping, pitch_damping, yaw_damping = sp.symbols(
 tau1, tau2 = sp.symbols("tau1 tau2")
 
 COORDINATES = (x, y, roll, pitch, yaw, phi1, phi2)
-"""q, in the order of DESIGN.md."""
+"""q, in the order of docs/interface.md."""
 SPEEDS = (roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate)
 """u, the independent speeds: the attitude's Euler-angle rates and the leg rates."""
 PARAMETERS = (body_mass, leg_mass, leg_length, hip_offset, hull_radius, hull_mass,
