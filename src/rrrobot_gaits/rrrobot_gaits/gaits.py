@@ -8,8 +8,9 @@ Square gaits (Sec. 2.3 Table 2, Figs. 10, 13, 15) are four back-to-back 1 s cubi
 zero end velocity: first leg start -> extreme, second leg start -> extreme, first leg back,
 second leg back; while one leg moves the other dwells. Gait 3 (Table 3) is
 phi_i = gamma_i + e(t) a sin(omega t + beta_i) with an envelope e that ramps 0 -> 1 over
-``ramp_time`` (and back to 0 after the last cycle) with zero rate and acceleration at both
-ends, so the legs leave and return to the start pose from rest.
+``ramp_time`` (and back to 0 over ``ramp_time`` after the last cycle) with zero rate and
+acceleration at both ends, so the legs leave and return to the start pose from rest, for any
+ramp time and number of cycles.
 """
 
 from __future__ import annotations
@@ -227,13 +228,21 @@ class SinusoidGait(Gait):
         return None if self.cycles == 0 else self.cycles * self.period + self.ramp_time
 
     def envelope(self, t: float) -> tuple[float, float, float]:
-        """e(t), e_dot(t), e_ddot(t): ramp up from 0, and down after the last cycle."""
+        """e(t), e_dot(t), e_ddot(t): the product of a ramp up from 0 over [0, r] and, in a
+        finite run, a ramp down to 0 over [T, T + r] (T = cycles x period, r = ramp_time).
+
+        Where the ramps do not overlap (T >= r) the product is one ramp or the other; where
+        they do (a short run, a long ramp) it still starts and ends at rest with continuous
+        rate and acceleration, instead of jumping from the unfinished ramp up to 1.
+        """
         r = self.ramp_time
-        if self.cycles and t > self.cycles * self.period:
-            e, de, dde = quintic_ramp((t - self.cycles * self.period) / r)
-            return (1.0 - e, -de / r, -dde / r**2)
-        e, de, dde = quintic_ramp(t / r)
-        return (e, de / r, dde / r**2)
+        up, d_up, dd_up = quintic_ramp(t / r)
+        if not self.cycles:
+            return (up, d_up / r, dd_up / r**2)
+        q, dq, ddq = quintic_ramp((t - self.cycles * self.period) / r)
+        down, d_down, dd_down = 1.0 - q, -dq, -ddq
+        return (up * down, (d_up * down + up * d_down) / r,
+                (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / r**2)
 
     def reference(self, t: float) -> LegReference:
         if t <= 0.0:

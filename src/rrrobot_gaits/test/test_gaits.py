@@ -108,6 +108,40 @@ def test_gait3_table3() -> None:
     assert custom.reference(10.0).position[0] == pytest.approx(0.2 * math.sin(20.0))
 
 
+@pytest.mark.parametrize(("cycles", "ramp_time", "frequency"),
+                         [(1, 2.0, 5.0), (1, 10.0, 5.0), (2, 0.3, 2.0), (3, 5.0, 20.0), (1, 1.0, 5.0)])
+def test_gait3_envelope_is_smooth_for_any_ramp_and_cycles(cycles: int, ramp_time: float,
+                                                          frequency: float) -> None:
+    """`--cycles 1 -p ramp_time:=2` jumped 0.106 rad where the unfinished ramp up met the ramp
+    down. Position, rate and acceleration are continuous (the analytic derivatives match
+    central differences everywhere, the end of the last cycle included), and the run starts
+    and ends at rest at the start pose."""
+    gait = make_gait("gait3", cycles=cycles, gait3=Gait3Settings(
+        amplitude=0.3, frequency=frequency, phase=(0.4, -1.0), offset=(0.2, 1.2), ramp_time=ramp_time))
+    assert isinstance(gait, SinusoidGait)
+    end = cycles * gait.period
+    assert gait.duration == pytest.approx(end + ramp_time)
+    h = 1e-6
+    times = np.concatenate([np.linspace(h, gait.duration + 0.5, 1501), [end - 2 * h, end, end + 2 * h]])
+    for t in times:
+        e, de, dde = gait.envelope(t)
+        lo, hi = gait.envelope(t - h), gait.envelope(t + h)
+        assert (hi[0] - lo[0]) / (2 * h) == pytest.approx(de, abs=1e-4)
+        assert (hi[1] - lo[1]) / (2 * h) == pytest.approx(dde, abs=1e-3 / ramp_time**2)
+        assert 0.0 <= e <= 1.0
+        ref, before, after = gait.reference(t), gait.reference(t - h), gait.reference(t + h)
+        for leg in (0, 1):
+            assert (after.position[leg] - before.position[leg]) / (2 * h) == pytest.approx(
+                ref.velocity[leg], abs=1e-4)
+            assert (after.velocity[leg] - before.velocity[leg]) / (2 * h) == pytest.approx(
+                ref.acceleration[leg], abs=2e-3)
+    for t in (0.0, gait.duration, gait.duration + 1.0):
+        ref = gait.reference(t)
+        assert ref.position == pytest.approx(gait.start_pose, abs=1e-12)
+        assert ref.velocity == pytest.approx((0.0, 0.0), abs=1e-12)
+        assert ref.acceleration == pytest.approx((0.0, 0.0), abs=1e-12)
+
+
 def test_translate_follows_table1_pairs() -> None:
     gait = translate_gait(cycles=1)
     assert gait.start_pose == (0.0, 0.0)
