@@ -22,7 +22,6 @@ from rrrobot_msgs_py.ros import (
     ParameterBinder,
     RawPublisher,
     msg_type,
-    sim_time_override,
     spin_node,
     topic_qos,
 )
@@ -35,7 +34,7 @@ class OdometryNode(Node):
     PARAMETER_TABLE = ODOMETRY
 
     def __init__(self) -> None:
-        super().__init__("odometry", parameter_overrides=sim_time_override())
+        super().__init__("odometry")
         self.params = ParameterBinder(self, ODOMETRY, self._on_parameters)
         self.odometry = UnicycleOdometry(radius=self.params.values["radius"])
         self.diagnostics = Diagnostics(self, "rrrobot_estimator")

@@ -72,6 +72,16 @@ class GaitController:
         gait = make_gait(name, cycles=self.cycles, gait3=self.gait3, pose=pose)
         self._start(gait, t, pose)
 
+    def request(self, name: str, t: float, pose: tuple[float, float]) -> bool:
+        """Select ``name`` unless it is the gait running now (selected, and not finished):
+        a selection is a state, so hearing it again (a latched sample reaching two readers,
+        the ``gait`` parameter following the topic) changes nothing. Returns whether the
+        gait changed; raises GaitError as :meth:`select` does."""
+        if name == self.gait_name and not self.finished(t):
+            return False
+        self.select(name, t, pose)
+        return True
+
     def set_gains(self, gains: PDGains) -> None:
         self.pd = PDController(gains)
 

@@ -4,11 +4,13 @@ It answers ``joint_states`` with ``joint_commands`` stamped with the time of the
 answers (at most ``control_rate`` answers per sim second, and every state of a simulator in
 lockstep: :mod:`rrrobot_gaits.answering`), and publishes the reference on ``gait_reference``.
 Time going back (a restarted simulator, a replayed bag) restarts the gait, said once.
-The gait changes at runtime through the latched ``gait`` topic or the
-``gait`` parameter, with a smooth move from the current pose; ``leg_targets`` drive the
-``manual`` gait; gains and Gait 3's shape are retunable live. Unknown gait names and bad
-targets are refused with the list of valid gaits (log and /diagnostics) and the current gait
-goes on. On shutdown it sends a zero torque command.
+The gait changes at runtime through the ``gait`` topic (from latched writers, such as teleop,
+and plain ones, such as ``ros2 topic pub``) or the ``gait`` parameter, which always names the
+gait that runs; a change starts with a smooth move from the current pose, and naming the gait
+that runs already changes nothing. ``leg_targets`` drive the ``manual`` gait; gains and Gait
+3's shape are retunable live. Unknown gait names and bad targets are refused with the list of
+valid gaits (log and /diagnostics) and the current gait goes on. On shutdown it sends a zero
+torque command and waits (at most 1 s) until the simulator has acknowledged it.
 """
 
 from __future__ import annotations
@@ -16,7 +18,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from rrrobot_gaits import configure
 from rrrobot_gaits.answering import AnswerPolicy
@@ -25,24 +29,27 @@ from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.messages import DiagnosticStatusMsg, JointStateMsg, StringMsg
 from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
+from rrrobot_msgs_py.qos import LATCHED_PLAIN_READER
 from rrrobot_msgs_py.ros import (
     Diagnostics,
     ParameterBinder,
     RawPublisher,
     msg_type,
-    sim_time_override,
+    qos_profile,
     spin_node,
     topic_qos,
 )
 
 NANOSECONDS = 1_000_000_000
+SHUTDOWN_ACK_TIMEOUT = 1.0
+"""Seconds the node waits on its way out for the readers to acknowledge the zero command."""
 
 
 class GaitControllerNode(Node):
     PARAMETER_TABLE = GAIT_CONTROLLER
 
     def __init__(self) -> None:
-        super().__init__("gait_controller", parameter_overrides=sim_time_override())
+        super().__init__("gait_controller")
         self.params = ParameterBinder(self, GAIT_CONTROLLER, self._on_parameters)
         v = self.params.values
         self.controller = configure.controller(v)
@@ -52,8 +59,13 @@ class GaitControllerNode(Node):
         self._reference_pub = RawPublisher(self, names.GAIT_REFERENCE, diagnostics=self.diagnostics)
         self.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES, self._on_state,
                                  topic_qos(names.JOINT_STATES), raw=True)
+        # Latched writers (teleop, the launcher) and plain ones (`ros2 topic pub`) alike; a
+        # latched sample heard by both readers selects its gait once (controller.request).
         self.create_subscription(msg_type(names.GAIT), names.GAIT, self._on_gait_topic,
-                                 topic_qos(names.GAIT), raw=True)
+                                 topic_qos(names.GAIT), raw=True,
+                                 event_callbacks=SubscriptionEventCallbacks(incompatible_qos=_plain_writer))
+        self.create_subscription(msg_type(names.GAIT), names.GAIT, self._on_gait_topic,
+                                 qos_profile(LATCHED_PLAIN_READER), raw=True)
         self.create_subscription(msg_type(names.LEG_TARGETS), names.LEG_TARGETS, self._on_targets,
                                  topic_qos(names.LEG_TARGETS), raw=True)
         self._last_state: JointStateMsg | None = None
@@ -116,17 +128,17 @@ class GaitControllerNode(Node):
         except CdrError as exc:
             self._reject("rejected gait", str(exc))
             return
-        self._select(name)
-
-    def _select(self, name: str) -> bool:
         t, pose = self._now()
         try:
-            self.controller.select(name, t, pose)
+            changed = self.controller.request(name, t, pose)
         except GaitError as exc:
             self._reject("rejected gait", str(exc))
-            return False
-        self.get_logger().info(f"gait {name} from legs ({pose[0]:.3f}, {pose[1]:.3f}) at t = {t:.3f} s")
-        return True
+            return
+        if changed:
+            self.get_logger().info(f"gait {name} from legs ({pose[0]:.3f}, {pose[1]:.3f}) at t = {t:.3f} s")
+            # The parameter says which gait runs, whoever chose it (its callback finds the
+            # gait running and changes nothing).
+            self.set_parameters([Parameter("gait", Parameter.Type.STRING, name)])
 
     def _on_targets(self, data: bytes) -> None:
         try:
@@ -152,12 +164,23 @@ class GaitControllerNode(Node):
             self.controller.set_gait3(configure.gait3_settings(merged), t, pose)
         if "gait" in changes:
             t, pose = self._now()
-            self.controller.select(merged["gait"], t, pose)  # GaitError refuses the change
+            self.controller.request(merged["gait"], t, pose)  # GaitError refuses the change
 
     def on_shutdown(self) -> None:
-        """Leave the motors unpowered: a zero command answering the last state."""
+        """Leave the motors unpowered: a zero command answering the last state, and wait
+        (bounded) until every reader has acknowledged it."""
         stamp = self._last_state.stamp_ns if self._last_state else 0
         self._command_pub.publish(conversions.leg_command(stamp, (0.0, 0.0)).encode())
+        if self._command_pub.wait_for_acknowledgement(SHUTDOWN_ACK_TIMEOUT):
+            self.get_logger().info("zero torque command acknowledged")
+        else:
+            self.get_logger().warning(f"zero torque command not acknowledged within "
+                                      f"{SHUTDOWN_ACK_TIMEOUT:g} s")
+
+
+def _plain_writer(event: object) -> None:
+    """A plain writer on ``gait`` does not match the latched reader; the plain reader
+    takes its samples, so rclpy's warning about it would be noise."""
 
 
 def main(args: list[str] | None = None) -> int:

@@ -25,12 +25,14 @@ from rrrobot_msgs_py.conversions import legs_of
 from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
 from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 from rrrobot_msgs_py.ros import (
+    ParameterBinder,
     RawPublisher,
     StopRequest,
     make_executor,
     msg_type,
-    sim_time_override,
+    node_help,
     topic_qos,
+    wants_help,
 )
 
 GAIT_KEYS = {"1": "yaw_bracket", "2": "gait1", "3": "gait1_prime", "4": "gait2", "5": "gait2_prime",
@@ -38,6 +40,8 @@ GAIT_KEYS = {"1": "yaw_bracket", "2": "gait1", "3": "gait1_prime", "4": "gait2",
 LEG_KEYS = {"q": (0, +1), "a": (0, -1), "w": (1, +1), "s": (1, -1)}
 LEG_STEP = 0.1
 SCALE = 1.25
+SHUTDOWN_ACK_TIMEOUT = 1.0
+"""Seconds teleop waits on its way out for the gait controller to acknowledge the hold."""
 
 HELP = f"""RRRobot teleop -- keys:
   1 yaw_bracket  2 gait1  3 gait1_prime  4 gait2  5 gait2_prime  6 gait3  7 translate
@@ -49,7 +53,8 @@ HELP = f"""RRRobot teleop -- keys:
 
 class TeleopNode(Node):
     def __init__(self, out: TextIO) -> None:
-        super().__init__("teleop_keyboard", parameter_overrides=sim_time_override())
+        super().__init__("teleop_keyboard")
+        ParameterBinder(self, {}, lambda changes: None)  # no parameters of its own; use_sim_time
         self.out = out
         self._gait_pub = RawPublisher(self, names.GAIT)
         self._targets_pub = RawPublisher(self, names.LEG_TARGETS)
@@ -116,14 +121,21 @@ class TeleopNode(Node):
         return True
 
     def on_shutdown(self) -> None:
+        """Leave the robot holding, once the gait controller has acknowledged it (bounded)."""
         self._gait_pub.publish(StringMsg("hold").encode())
-        self.say("left the robot holding; bye")
+        if self._gait_pub.wait_for_acknowledgement(SHUTDOWN_ACK_TIMEOUT):
+            self.say("left the robot holding; bye")
+        else:
+            self.say(f"hold not acknowledged within {SHUTDOWN_ACK_TIMEOUT:g} s; bye")
 
 
 def main(args: list[str] | None = None) -> int:
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
+    if wants_help(sys.argv[1:] if args is None else args):
+        print(f"{node_help(sys.modules[__name__], {})}\n\n{HELP}")
+        return 0
     if not sys.stdin.isatty():
         print("teleop_keyboard needs a terminal (stdin is not a tty)", file=sys.stderr)
         return 2
@@ -146,7 +158,6 @@ def main(args: list[str] | None = None) -> int:
     finally:
         termios.tcsetattr(fd, termios.TCSADRAIN, saved)
         node.on_shutdown()
-        executor.spin_once(timeout_sec=0.1)  # let the hold reach the wire
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

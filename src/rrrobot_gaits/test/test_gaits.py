@@ -207,6 +207,25 @@ def test_finished_after_cycles() -> None:
     assert controller.finished(8.0)
 
 
+def test_requesting_the_running_gait_changes_nothing() -> None:
+    """A latched `gait` sample reaches both of the node's readers, and the `gait` parameter
+    follows the topic: the second hearing must not restart the gait from the measured pose."""
+    controller = GaitController("gait1", cycles=2)
+    controller.command(0.0, (0.0, 0.0), (0.0, 0.0))
+    assert controller.request("gait2", 1.0, (0.1, 0.0))
+    reference = controller.reference(1.5)
+    assert not controller.request("gait2", 1.001, (0.2, 0.05))  # heard again: same schedule
+    assert controller.reference(1.5) == reference
+    finished = 1.0 - controller.gait_time(1.0) + 8.5
+    assert controller.finished(finished)
+    assert controller.request("gait2", finished, HALF_PI_POSE)  # after its cycles: a rerun
+    with pytest.raises(GaitError):
+        controller.request("moonwalk", finished, HALF_PI_POSE)
+
+
+HALF_PI_POSE = (HALF_PI, HALF_PI)
+
+
 def test_cubic_move_rests_outside_its_interval() -> None:
     from rrrobot_gaits.gaits import cubic_move
 

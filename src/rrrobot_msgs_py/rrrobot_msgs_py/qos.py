@@ -45,6 +45,11 @@ class QosSpec:
 STATE = QosSpec(history="keep_all", depth=1000)
 COMMAND = QosSpec(history="keep_all", depth=1000)
 LATCHED = QosSpec(durability="transient_local", depth=1)
+LATCHED_PLAIN_READER = QosSpec(depth=10)
+"""The second reader of a latched topic: a transient-local reader does not match a plain
+(volatile) writer such as ``ros2 topic pub``'s, a volatile one matches both, but only
+transient-local readers get the sample a latched writer published before they joined.
+A node reads such a topic with both, and a latched writer's samples reach it twice."""
 CLOCK = QosSpec(history="keep_all", depth=1000)
 
 NON_BLOCKING_DEPTH = 1000

@@ -14,6 +14,8 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Mapping
+from importlib.metadata import entry_points
+from types import ModuleType
 from typing import Any
 
 import rclpy
@@ -24,6 +26,7 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
+from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation
@@ -95,6 +98,10 @@ class RawPublisher:
             return False
         return True
 
+    def wait_for_acknowledgement(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s until every reliable reader has acknowledged what was
+        published; True if they have (at once when there are none)."""
+        return self._publisher.wait_for_all_acked(Duration(nanoseconds=round(timeout * 1e9)))
 
 
 def message_class(type_name: str) -> type:
@@ -132,11 +139,18 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     return d
 
 
+USE_SIM_TIME = "use_sim_time"
+SIM_TIME_FIXED = ("every node of this stack runs on the simulator's time (its /clock and the "
+                  "stamps of its messages), so use_sim_time is true and fixed")
+
+
 class ParameterBinder:
     """Declares a node's parameters from a table and validates every change.
 
     ``on_change(changes)`` gets the validated new values; if it raises ValueError the whole
-    set is refused with that reason and the old values stay.
+    set is refused with that reason and the old values stay. ``use_sim_time`` is true and
+    fixed (:data:`SIM_TIME_FIXED`): ``-p use_sim_time:=false`` is refused at start-up, a
+    change at run time with that reason.
     """
 
     def __init__(self, node: Node, table: Mapping[str, ParameterSpec],
@@ -146,23 +160,22 @@ class ParameterBinder:
         self._on_change = on_change
         self.values: dict[str, Any] = {}
         overrides = _start_up_overrides(node)
+        sim_time = overrides.get(USE_SIM_TIME)
+        if sim_time is not None and sim_time.value is not True:
+            raise SystemExit(f"{node.get_name()}: {SIM_TIME_FIXED}; got {USE_SIM_TIME}:={sim_time.value}")
+        node.set_parameters([Parameter(USE_SIM_TIME, Parameter.Type.BOOL, True)])
         for name, spec in table.items():
             default: Any = spec.default
-            if spec.kind == "float_list" and not default:
-                default = Parameter.Type.DOUBLE_ARRAY  # an empty list has no type of its own
-            if spec.kind == "float_list" and name in overrides and overrides[name].value in ([], None):
-                # rclpy re-infers an override's type from its value, and [] reads as a byte
-                # array: declare the type alone, which leaves the list empty.
-                del overrides[name]
-                default = Parameter.Type.DOUBLE_ARRAY
             if name in overrides:
                 try:
                     overrides[name] = _as_declared_type(spec, overrides[name])
                 except ParameterValueError as exc:
                     raise SystemExit(f"{node.get_name()}: {exc}") from exc
-            value = node.declare_parameter(name, default, descriptor(spec)).value
-            if value is None:
-                value = []
+            if spec.kind == "float_list" and not (overrides[name].value if name in overrides else default):
+                overrides.pop(name, None)
+                value = _declare_empty_array(node, name, descriptor(spec))
+            else:
+                value = node.declare_parameter(name, default, descriptor(spec)).value
             try:
                 self.values[name] = spec.validate(list(value) if spec.kind == "float_list" else value)
             except ParameterValueError as exc:
@@ -186,6 +199,8 @@ class ParameterBinder:
         changes: dict[str, Any] = {}
         try:
             for parameter in parameters:
+                if parameter.name == USE_SIM_TIME and parameter.value is not True:
+                    raise ValueError(SIM_TIME_FIXED)
                 spec = self._table.get(parameter.name)
                 if spec is None:
                     continue  # use_sim_time and other parameters rclpy owns
@@ -200,6 +215,15 @@ class ParameterBinder:
             return SetParametersResult(successful=False, reason=str(exc))
         self.values.update(changes)
         return SetParametersResult(successful=True)
+
+
+def _declare_empty_array(node: Node, name: str, parameter_descriptor: ParameterDescriptor) -> list[float]:
+    """Declare ``name`` holding an empty array of doubles. rclpy takes an empty list for a
+    byte array, and a bare type for unset ("not set" to `ros2 param get`, left out of `ros2
+    param dump`): declare the type, then set the typed empty value."""
+    node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, parameter_descriptor)
+    node.set_parameters([Parameter(name, Parameter.Type.DOUBLE_ARRAY, [])])
+    return []
 
 
 def _start_up_overrides(node: Node) -> dict[str, Parameter]:
@@ -314,7 +338,7 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
     node's ``on_shutdown`` (a zero torque command, for instance) still reaches the wire, and
     then everything is torn down.
     """
-    if _wants_help(sys.argv[1:] if args is None else args):
+    if wants_help(sys.argv[1:] if args is None else args):
         print(_help_text(node_factory))
         return 0
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -368,23 +392,27 @@ def die_with_parent() -> None:
         os.kill(os.getpid(), signal.SIGTERM)
 
 
-def _wants_help(args: list[str]) -> bool:
+def wants_help(args: list[str]) -> bool:
     """``--help``/``-h`` before any ``--ros-args`` (after it, rcl owns the arguments)."""
     head = args[:args.index("--ros-args")] if "--ros-args" in args else args
     return any(a in ("-h", "--help") for a in head)
 
 
 def _help_text(node_factory: Callable[[], Node]) -> str:
-    """The node module's docstring and its parameters with defaults, units and ranges."""
-    doc = sys.modules[getattr(node_factory, "__module__", "__main__")].__doc__ or ""
     table: Mapping[str, ParameterSpec] = getattr(node_factory, "PARAMETER_TABLE", {})
-    lines = [doc.strip(), "",
-             "Usage: ros2 run PACKAGE EXECUTABLE [--ros-args -p NAME:=VALUE --params-file FILE "
-             "-r __ns:=/NAMESPACE]", "", "Parameters:"]
-    lines += [f"  {name} (default {spec.default!r}): {spec.describe()}" for name, spec in table.items()]
+    return node_help(sys.modules[getattr(node_factory, "__module__", "__main__")], table)
+
+
+def node_help(module: ModuleType, table: Mapping[str, ParameterSpec]) -> str:
+    """A node's ``--help``: its module's docstring, how ``ros2 run`` starts it (the console
+    script that runs the module's ``main``) and its parameters with defaults, units, ranges."""
+    name = module.__spec__.name if module.__spec__ is not None else module.__name__
+    executables = sorted(e.name for e in entry_points(group="console_scripts") if e.value == f"{name}:main")
+    command = f"ros2 run {name.split('.')[0]} {executables[0] if executables else name}"
+    ros_args = "-p NAME:=VALUE --params-file FILE " if table else ""
+    lines = [(module.__doc__ or "").strip(), "",
+             f"Usage: {command} [--ros-args {ros_args}-r __ns:=/NAMESPACE]", "", "Parameters:"]
+    lines += [f"  {key} (default {spec.default!r}): {spec.describe()}" for key, spec in table.items()]
+    lines.append(f"  {USE_SIM_TIME} (default True): {SIM_TIME_FIXED}")
     return "\n".join(lines)
 
-
-def sim_time_override() -> list[Parameter]:
-    """Every node but the simulator runs on /clock (docs/interface.md)."""
-    return [Parameter("use_sim_time", Parameter.Type.BOOL, True)]

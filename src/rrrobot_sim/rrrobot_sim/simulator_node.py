@@ -20,6 +20,9 @@ Modes (parameter ``lockstep``):
 - realtime: a wall-clock timer steps at ``publish_rate`` with the latest command; a command
   older than ``command_timeout`` (wall time) becomes zero torque, reported on /diagnostics.
 
+Like every node of the stack it runs with ``use_sim_time`` true (its node clock follows its
+own ``/clock``); its loop timers run on the steady wall clock.
+
 The policies (lockstep, watchdog, loop statistics, command validation) are ROS-free cores in
 :mod:`rrrobot_sim.stepping`; the legs' motors and friction are :mod:`rrrobot_sim.actuator`. A
 state that diverges anyway is reported and the robot is reset to rest, time running on.
@@ -35,7 +38,9 @@ import math
 import time
 from typing import Any
 
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.timer import Timer
 from std_srvs.srv import SetBool, Trigger
 
 from rrrobot_msgs_py import conversions, names
@@ -98,7 +103,7 @@ class SimulatorNode(Node):
         self._command = (0.0, 0.0)
         self.steps = 0
         self._last_report = time.monotonic()
-        self._timer = self.create_timer(self._timer_period(), self._on_timer)
+        self._timer = self._start_timer()
         self._first_state_due: float | None = None
         if not self.paused:
             self._publish_state()
@@ -113,8 +118,11 @@ class SimulatorNode(Node):
         legs = values["initial_leg_angles"] or [0.0, 0.0]
         return (legs[0], legs[1])
 
-    def _timer_period(self) -> float:
-        return TIMER_PERIOD_LOCKSTEP if self.lockstep_mode else 1.0 / self.params.values["publish_rate"]
+    def _start_timer(self) -> Timer:
+        """The loop's timer runs on the steady wall clock: the node's own clock is sim time
+        (``use_sim_time``, as on every node), which this timer is what advances."""
+        period = TIMER_PERIOD_LOCKSTEP if self.lockstep_mode else 1.0 / self.params.values["publish_rate"]
+        return self.create_timer(period, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _on_parameters(self, changes: dict[str, Any]) -> None:
         merged = {**self.params.values, **changes}
@@ -132,7 +140,7 @@ class SimulatorNode(Node):
             self.params.values.update(changes)  # the new timer period depends on it
             self._timer.cancel()
             self.destroy_timer(self._timer)
-            self._timer = self.create_timer(self._timer_period(), self._on_timer)
+            self._timer = self._start_timer()
 
     # -- state out ------------------------------------------------------------------------------
 
