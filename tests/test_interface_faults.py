@@ -1,11 +1,14 @@
-"""Regression tests for the interface faults a ROS user hit (issue 8, second part): each
-failed on the code before its fix. The nodes run as processes on DDS; the client stands in
-for ros2cli (``ros2 topic pub``, ``ros2 param list/get/set/describe/dump``)."""
+"""Regression tests for the interface faults a ROS user hit (issue 8, second part, and
+`play --loop` from the first): each failed on the code before its fix. The nodes run as
+processes on DDS; the client stands in for ros2cli (``ros2 topic pub``, ``ros2 param
+list/get/set/describe/dump``)."""
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -25,7 +28,8 @@ def _get(client: Client, node: str, *parameters: str) -> list[Any]:
     from rcl_interfaces.srv import GetParameters
     from rclpy.parameter import parameter_value_to_python
 
-    reply = client.call(GetParameters, f"/{node}/get_parameters", GetParameters.Request(names=list(parameters)))
+    reply = client.call(GetParameters, f"/{node}/get_parameters",
+                        GetParameters.Request(names=list(parameters)))
     return [parameter_value_to_python(v) for v in reply.values]
 
 
@@ -81,7 +85,8 @@ def test_every_parameter_has_a_typed_value_and_use_sim_time_is_true(processes: P
     for node, module in MODULES.items():
         processes.start(node, module)
     for node, table in NODES.items():
-        listed = client.call(ListParameters, f"/{node}/list_parameters", ListParameters.Request()).result.names
+        listed = client.call(ListParameters, f"/{node}/list_parameters",
+                             ListParameters.Request()).result.names
         assert set(table) | {"use_sim_time"} <= set(listed)
         values = dict(zip(listed, _get(client, node, *listed), strict=True))
         assert all(v is not None for v in values.values()), values  # none "not set"
@@ -171,3 +176,43 @@ def test_zero_torque_on_shutdown_is_acknowledged(processes: Processes, client: C
     client.spin_for(0.1)
     assert commands[-1].effort == (0.0, 0.0) and commands[-1].stamp_ns == 5_000_000
     assert "zero torque command acknowledged" in processes.log("gait")
+
+
+@pytest.mark.ros
+def test_play_loop_keeps_time_increasing(ros_env: dict[str, str], tmp_path: Path, client: Client) -> None:
+    """`rrrobot play --loop` sent each loop's /clock and header stamps as recorded, so time
+    jumped back at every loop. Loop k now moves them by k (span + step): 0, 5, ..., 45 ms,
+    then 50 ms on."""
+    import signal
+
+    from rrrobot_msgs_py import conversions
+    from rrrobot_msgs_py.bag import BagWriter
+    from rrrobot_msgs_py.messages import ClockMsg
+    from rrrobot_msgs_py.qos import TOPIC_QOS
+
+    bag = tmp_path / "short.mcap"
+    with BagWriter(bag) as writer:
+        writer.add_topic(names.CLOCK, "rosgraph_msgs/msg/Clock", TOPIC_QOS[names.CLOCK])
+        writer.add_topic("/joint_states", "sensor_msgs/msg/JointState", TOPIC_QOS[names.JOINT_STATES])
+        for k in range(10):
+            t = k * 5_000_000
+            writer.write(names.CLOCK, t, ClockMsg(t).encode())
+            writer.write("/joint_states", t, conversions.joint_state(
+                t, "roll_yaw", (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.0, 0.0, 0.0).encode())
+    states: list[JointStateMsg] = []
+    clock: list[ClockMsg] = []
+    subscribe(client, names.JOINT_STATES, JointStateMsg.decode, states)
+    subscribe(client, names.CLOCK, ClockMsg.decode, clock)
+    player = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "play", str(bag), "--loop",
+                               "--wait", "10", "-q"], env=ros_env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    try:
+        client.spin_until(lambda: len(states) >= 35 and len(clock) >= 35, timeout=60)
+    finally:
+        player.send_signal(signal.SIGINT)
+        player.communicate(timeout=30)
+    # The first loop may start before the client matched; from the first sample heard on,
+    # every stamp is one step after the one before.
+    for stamps in ([s.stamp_ns for s in states], [c.stamp_ns for c in clock]):
+        assert all(b - a == 5_000_000 for a, b in itertools.pairwise(stamps)), stamps
+        assert stamps[-1] >= 100_000_000  # the third loop

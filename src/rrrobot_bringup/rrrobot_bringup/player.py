@@ -2,19 +2,24 @@
 
 Each topic is published raw with the QoS recorded in its ``offered_qos_profiles``; ``/clock``
 is played as recorded, or, for a bag without it, published from the log times, so nodes on
-sim time follow the bag.
+sim time follow the bag. With ``--loop`` time keeps increasing: loop k moves ``/clock`` and
+every header stamp by k (span + step), span the bag's length and step its sample period, so
+a node never sees time go back.
 """
 
 from __future__ import annotations
 
+import contextlib
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagError, BagMessage, BagReader
+from rrrobot_msgs_py.cdr import CdrError, shift_leading_time
 from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import QosSpec
 
@@ -57,6 +62,31 @@ def select_messages(reader: BagReader, topics: Iterable[str] | None, start_offse
     return wanted, [m for m in reader.messages(wanted) if m.log_time_ns >= begin]
 
 
+def loop_period_ns(clock_times_ns: Sequence[int]) -> int:
+    """How far each loop moves time on: the span of the played times plus one step, the
+    median gap between distinct consecutive times (1 ns for a single instant)."""
+    gaps = np.diff(np.unique(np.asarray(clock_times_ns, dtype=np.int64)))
+    step = int(np.median(gaps)) if len(gaps) else 1
+    return int(max(clock_times_ns) - min(clock_times_ns)) + step
+
+
+def _clock_times(messages: Iterable[BagMessage]) -> list[int]:
+    """The times the bag's ``/clock`` messages carry (those that decode)."""
+    times = []
+    for message in messages:
+        if message.topic == names.CLOCK:
+            with contextlib.suppress(CdrError):
+                times.append(ClockMsg.decode(message.data).stamp_ns)
+    return times
+
+
+def starts_with_header(message_class: type) -> bool:
+    """True for message types whose first field is a std_msgs/Header (their stamp opens the
+    CDR payload)."""
+    fields: dict[str, str] = message_class.get_fields_and_field_types()  # type: ignore[attr-defined]
+    return next(iter(fields.items()), None) == ("header", "std_msgs/Header")
+
+
 def play(
     path: str | Path,
     *,
@@ -78,6 +108,7 @@ def play(
         topics, or a type this installation cannot publish.
     """
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
@@ -100,6 +131,7 @@ def play(
     sent = dict.fromkeys(wanted, 0)
     try:
         publishers = {}
+        stamped = {names.CLOCK}  # topics whose time moves on with each loop
         for topic in wanted:
             type_name = info.topics[topic].type_name
             try:
@@ -108,6 +140,8 @@ def play(
                 raise BagError(f"cannot publish {topic}: message type {type_name} is not installed") from exc
             publishers[topic] = node.create_publisher(
                 cls, topic, qos_profile(recorded_qos(info.topics[topic].offered_qos_profiles)))
+            if starts_with_header(cls):
+                stamped.add(topic)
         clock = None
         if names.CLOCK not in info.topics:
             clock = node.create_publisher(message_class("rosgraph_msgs/msg/Clock"), names.CLOCK,
@@ -121,6 +155,8 @@ def play(
             time.sleep(0.3)  # matching completes a little after discovery
         span = (messages[-1].log_time_ns - messages[0].log_time_ns) / 1e9
         echo(f"rrrobot play: {len(messages)} messages on {len(wanted)} topics, {span:.2f} s at {rate:g}x")
+        period_ns = loop_period_ns(_clock_times(messages) or [m.log_time_ns for m in messages])
+        offset_ns = 0
         while not stop.requested:
             start_wall = time.monotonic()
             first = messages[0].log_time_ns
@@ -131,14 +167,21 @@ def play(
                 if delay > 0:
                     time.sleep(delay)
                 if clock is not None:
-                    clock.publish(ClockMsg(message.log_time_ns).encode())
-                publishers[message.topic].publish(message.data)
+                    clock.publish(ClockMsg(message.log_time_ns + offset_ns).encode())
+                data = message.data
+                if offset_ns and message.topic in stamped:
+                    with contextlib.suppress(CdrError):  # a payload it cannot read goes as recorded
+                        data = shift_leading_time(data, offset_ns)
+                publishers[message.topic].publish(data)
                 sent[message.topic] += 1
                 if progress is not None and k % 200 == 0:
                     progress((message.log_time_ns - first) / 1e9, span)
             if not loop:
                 break
-        time.sleep(0.2)  # let reliable samples reach their readers before the writers go
+            offset_ns += period_ns
+        for publisher in (*publishers.values(), *([clock] if clock is not None else [])):
+            # Reliable samples reach their readers before the writers go (bounded).
+            publisher.wait_for_all_acked(Duration(seconds=1))
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

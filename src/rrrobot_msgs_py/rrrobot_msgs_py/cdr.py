@@ -128,3 +128,16 @@ class CdrReader:
     def time(self) -> int:
         sec = self.int32()
         return sec * 1_000_000_000 + self.uint32()
+
+
+def shift_leading_time(data: bytes, offset_ns: int) -> bytes:
+    """``data`` with the builtin_interfaces/Time that opens it moved by ``offset_ns``: the stamp
+    of a message that starts with a std_msgs/Header, or a rosgraph_msgs/Clock's time.
+
+    Raises
+    ------
+    CdrError
+        If ``data`` is not little-endian CDR or is too short to hold a time.
+    """
+    sec, nanosec = divmod(CdrReader(data).time() + offset_ns, 1_000_000_000)
+    return data[:4] + _I32.pack(sec) + _U32.pack(nanosec) + data[12:]

@@ -171,9 +171,8 @@ class ParameterBinder:
                     overrides[name] = _as_declared_type(spec, overrides[name])
                 except ParameterValueError as exc:
                     raise SystemExit(f"{node.get_name()}: {exc}") from exc
-            if spec.kind == "float_list" and not (overrides[name].value if name in overrides else default):
-                overrides.pop(name, None)
-                value = _declare_empty_array(node, name, descriptor(spec))
+            if spec.kind == "float_list" and not default:
+                value = _declare_double_array(node, name, descriptor(spec), overrides)
             else:
                 value = node.declare_parameter(name, default, descriptor(spec)).value
             try:
@@ -217,13 +216,19 @@ class ParameterBinder:
         return SetParametersResult(successful=True)
 
 
-def _declare_empty_array(node: Node, name: str, parameter_descriptor: ParameterDescriptor) -> list[float]:
-    """Declare ``name`` holding an empty array of doubles. rclpy takes an empty list for a
-    byte array, and a bare type for unset ("not set" to `ros2 param get`, left out of `ros2
-    param dump`): declare the type, then set the typed empty value."""
-    node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, parameter_descriptor)
-    node.set_parameters([Parameter(name, Parameter.Type.DOUBLE_ARRAY, [])])
-    return []
+def _declare_double_array(node: Node, name: str, parameter_descriptor: ParameterDescriptor,
+                          overrides: dict[str, Parameter]) -> list[float]:
+    """Declare ``name``, an array of doubles that is empty by default. rclpy takes an empty
+    list for a byte array, and a bare type for unset ("not set" to `ros2 param get`, left out
+    of `ros2 param dump`): declare the type, then set a typed empty value unless a non-empty
+    override gave one."""
+    if name in overrides and not overrides[name].value:
+        del overrides[name]
+    value = node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, parameter_descriptor).value
+    if value is None:
+        node.set_parameters([Parameter(name, Parameter.Type.DOUBLE_ARRAY, [])])
+        return []
+    return list(value)
 
 
 def _start_up_overrides(node: Node) -> dict[str, Parameter]:

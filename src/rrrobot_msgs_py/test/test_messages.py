@@ -122,3 +122,16 @@ def test_definitions_cover_every_topic_type() -> None:
     imu = definitions.full_definition("sensor_msgs/msg/Imu")
     assert "MSG: std_msgs/Header" in imu and "MSG: geometry_msgs/Quaternion" in imu
     assert imu.count("MSG: builtin_interfaces/Time") == 1
+
+
+def test_shift_leading_time_moves_header_stamps_and_clock() -> None:
+    """`rrrobot play --loop` moves each loop's stamps on; nothing but the stamp changes."""
+    from rrrobot_msgs_py.cdr import shift_leading_time
+    from rrrobot_msgs_py.messages import ClockMsg, JointStateMsg
+
+    state = JointStateMsg(1_999_999_999, ("leg1_joint", "leg2_joint"), position=(0.1, 0.2))
+    moved = JointStateMsg.decode(shift_leading_time(state.encode(), 2_000_000_001))
+    assert moved == JointStateMsg(4_000_000_000, state.name, position=state.position)
+    assert ClockMsg.decode(shift_leading_time(ClockMsg(5).encode(), 10)).stamp_ns == 15
+    with pytest.raises(CdrError):
+        shift_leading_time(b"\x00\x01\x00\x00\x05", 1)
