@@ -82,6 +82,26 @@ def phase(name: str) -> None:
     print(f"PHASE {time.time():.3f} {name}", flush=True)
 
 
+def stack_processes(launcher: int) -> dict[str, int]:
+    """The launcher's node processes (its own children, by the module each runs)."""
+    found = {}
+    for task in Path(f"/proc/{launcher}/task").iterdir():
+        for child in (task / "children").read_text().split():
+            module = Path(f"/proc/{child}/cmdline").read_bytes().split(b"\0")[2].decode()
+            found[module.rsplit(".", 1)[-1]] = int(child)
+    return found
+
+
+def cpu_seconds(pids: dict[str, int]) -> dict[str, float]:
+    """User plus system CPU time each process has used so far, s."""
+    ticks = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for name, pid in pids.items():
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        out[name] = (int(fields[11]) + int(fields[12])) / ticks
+    return out
+
+
 def summary_value(text: str, key: str) -> float | None:
     for line in text.splitlines():
         parts = line.split()
@@ -112,15 +132,25 @@ def main() -> None:
     assert launch.stdout is not None
     print(launch.stdout.readline().strip())  # the launcher's first line: the stack is starting
     time.sleep(5.0)  # let the stack connect and time start before the load begins
+    stack = stack_processes(launch.pid)
+    idle_wall, idle_cpu = time.monotonic(), cpu_seconds(stack)
+    time.sleep(3.0)  # the stack's own CPU rate, to subtract from what each call costs it
+    idle_rate = {name: (cpu - idle_cpu[name]) / (time.monotonic() - idle_wall) for name, cpu in
+                 cpu_seconds(stack).items()}
     done = 0
     started = time.monotonic()
     phases: list[tuple[float, str]] = []
+    extra = dict.fromkeys(stack, 0.0)
     while done < args.calls and launch.poll() is None and args.load != "none":
         kind, node_name, parameter = CALLS[done % len(CALLS)]
         phases.append((time.time(), f"call {done}: start"))
-        out = subprocess.run(["nice", "-n", str(args.child_nice), sys.executable, __file__, "--load", args.load, "--child", kind, node_name,
-                              parameter], env=dict(os.environ), check=False, timeout=60,
-                             capture_output=True, text=True).stdout
+        before_wall, before = time.monotonic(), cpu_seconds(stack)
+        out = subprocess.run(["nice", "-n", str(args.child_nice), sys.executable, __file__, "--load",
+                              args.load, "--child", kind, node_name, parameter], env=dict(os.environ),
+                             check=False, timeout=60, capture_output=True, text=True).stdout
+        after, span = cpu_seconds(stack), time.monotonic() - before_wall
+        for name in stack:
+            extra[name] += after[name] - before[name] - idle_rate[name] * span
         phases += [(float(line.split()[1]), f"call {done}: {line.split(maxsplit=2)[2]}")
                    for line in out.splitlines() if line.startswith("PHASE ")]
         phases.append((time.time(), f"call {done}: process gone"))
@@ -128,6 +158,9 @@ def main() -> None:
     elapsed = time.monotonic() - started
     text = launch.communicate(timeout=args.seconds + 120)[0]
     print(f"load {args.load}: {done} calls in {elapsed:.1f} s")
+    for name in stack:
+        print(f"  {name}: CPU {idle_rate[name] * 1e3:.0f} ms/s idle, "
+              f"{extra[name] / max(done, 1) * 1e3:+.1f} ms per call beyond that")
     for line in (logs / "simulator.log").read_text().splitlines():
         if "command watchdog" in line:
             stamp = float(line.split("[")[2].rstrip("] "))

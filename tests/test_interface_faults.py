@@ -67,6 +67,8 @@ def test_gait_topic_takes_plain_and_latched_publishers_and_the_parameter_follows
     latched.publish(StringMsg("gait1_prime").encode())
     client.spin_until(lambda: _get(client, "gait_controller", "gait") == ["gait1_prime"])
     client.spin_for(0.3)  # the second reader's copy, had it restarted the gait, is logged by now
+    plain.publish(StringMsg("gait2_prime").encode())  # both readers still deliver
+    client.spin_until(lambda: _get(client, "gait_controller", "gait") == ["gait2_prime"])
     log = processes.log("gait")
     assert log.count("gait gait1_prime from legs") == 1, log
     assert "incompatible QoS" not in log
