@@ -76,11 +76,10 @@ def test_gait_topic_takes_plain_and_latched_publishers_and_the_parameter_follows
 
 
 @pytest.mark.ros
-def test_every_parameter_has_a_typed_value_and_use_sim_time_is_true(processes: Processes,
-                                                                    client: Client) -> None:
+def test_every_parameter_has_a_typed_value(processes: Processes, client: Client) -> None:
     """`ros2 param dump /simulator` printed an empty mapping and `ros2 param get /simulator
-    initial_leg_angles` said "not set"; use_sim_time was false on the simulator, true on the
-    others. As ros2cli does it: list, get, describe every parameter of every node."""
+    initial_leg_angles` said "not set" (an unset parameter empties the whole get_parameters
+    answer). As ros2cli does it: list, get, describe every parameter of every node."""
     from rcl_interfaces.msg import ParameterType
     from rcl_interfaces.srv import DescribeParameters, ListParameters
 
@@ -96,7 +95,7 @@ def test_every_parameter_has_a_typed_value_and_use_sim_time_is_true(processes: P
                                 DescribeParameters.Request(names=list(listed))).descriptors
         for descriptor in described:
             assert descriptor.type != ParameterType.PARAMETER_NOT_SET, descriptor.name
-        assert values["use_sim_time"] is True, node
+        assert values["use_sim_time"] is (node != "simulator"), node
         for name, spec in table.items():
             expected = spec.default
             assert values[name] == pytest.approx(expected) if spec.kind != "str" else values[name] == expected
@@ -108,24 +107,23 @@ def test_every_parameter_has_a_typed_value_and_use_sim_time_is_true(processes: P
 
 
 @pytest.mark.ros
-def test_use_sim_time_is_fixed_true(processes: Processes, client: Client,
-                                    ros_env: dict[str, str]) -> None:
-    """A use_sim_time change was accepted and had no effect (the stack's nodes take time
-    from the simulator's stamps): now refused with the reason, at start-up in one line."""
+def test_use_sim_time_is_fixed(processes: Processes, client: Client, ros_env: dict[str, str]) -> None:
+    """A use_sim_time change was accepted and had no effect (the nodes take time from the
+    simulator's stamps), and `-p use_sim_time:=false` was silently overridden on the
+    controller and the odometry: now refused with the reason, at start-up in one line."""
     out = subprocess.run([sys.executable, "-m", ODOM, "--ros-args", "-p", "use_sim_time:=false"], env=ros_env,
                          capture_output=True, text=True, timeout=60, check=False)
     assert out.returncode == 2
     assert out.stderr.strip().splitlines() == [
-        "odometry: every node of this stack runs on the simulator's time (its /clock and the stamps "
-        "of its messages), so use_sim_time is true and fixed; got use_sim_time:=False"]
-    processes.start("sim", SIM, "-p", "lockstep:=false", "-p", "use_sim_time:=true")
+        "odometry: use_sim_time is fixed: true on every node of this stack but the simulator, which "
+        "publishes /clock and paces itself by the wall clock; got use_sim_time:=False"]
+    processes.start("sim", SIM, "-p", "lockstep:=false", "-p", "use_sim_time:=false")
     states: list[JointStateMsg] = []
     subscribe(client, names.JOINT_STATES, JointStateMsg.decode, states)
-    # The realtime loop runs on the wall clock, though the node's clock is its own sim time.
     client.spin_until(lambda: states and states[-1].stamp_ns >= 200_000_000)
-    result = _set(client, "simulator", "use_sim_time", False)
-    assert not result.successful and "use_sim_time is true and fixed" in result.reason
-    assert _get(client, "simulator", "use_sim_time") == [True]
+    result = _set(client, "simulator", "use_sim_time", True)
+    assert not result.successful and "use_sim_time is fixed" in result.reason
+    assert _get(client, "simulator", "use_sim_time") == [False]
 
 
 EXECUTABLES = [("rrrobot_sim", "simulator", SIM), ("rrrobot_gaits", "gait_controller", GAIT),
@@ -148,7 +146,7 @@ def test_every_executable_prints_its_help(package: str, executable: str, module:
     table = NODES.get(executable, {})
     for name, spec in table.items():
         assert f"  {name} (default {spec.default!r}): {spec.describe()}" in out.stdout
-    assert "use_sim_time (default True)" in out.stdout
+    assert f"use_sim_time (default {executable != 'simulator'})" in out.stdout
     if executable == "teleop_keyboard":
         assert "1 yaw_bracket" in out.stdout
 

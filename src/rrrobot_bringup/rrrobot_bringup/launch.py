@@ -339,10 +339,10 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recor
     every stream then reaches every reader."""
     node = monitor.node
     r = functools.partial(names.resolve, namespace=namespace)
-    # The nodes' own subscriptions (/clock: every node's sim time, the simulator's own
-    # included), plus the monitor's (/imu, /joint_commands and /clock only when recording).
+    # The nodes' own subscriptions (/clock: the controller's and the odometry's sim time),
+    # plus the monitor's (/imu, /joint_commands and /clock only when recording).
     needed_subscribers = {r(names.JOINT_STATES): 2, r(names.IMU): 1 + int(recording),
-                          r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 3 + int(recording),
+                          r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 2 + int(recording),
                           r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1}

@@ -140,30 +140,31 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
 
 
 USE_SIM_TIME = "use_sim_time"
-SIM_TIME_FIXED = ("every node of this stack runs on the simulator's time (its /clock and the "
-                  "stamps of its messages), so use_sim_time is true and fixed")
+SIM_TIME_FIXED = ("use_sim_time is fixed: true on every node of this stack but the simulator, "
+                  "which publishes /clock and paces itself by the wall clock")
 
 
 class ParameterBinder:
     """Declares a node's parameters from a table and validates every change.
 
     ``on_change(changes)`` gets the validated new values; if it raises ValueError the whole
-    set is refused with that reason and the old values stay. ``use_sim_time`` is true and
-    fixed (:data:`SIM_TIME_FIXED`): ``-p use_sim_time:=false`` is refused at start-up, a
-    change at run time with that reason.
+    set is refused with that reason and the old values stay. ``use_sim_time`` is fixed at
+    ``sim_time`` (:data:`SIM_TIME_FIXED`): another value is refused at start-up in one line,
+    and at run time with that reason.
     """
 
     def __init__(self, node: Node, table: Mapping[str, ParameterSpec],
-                 on_change: Callable[[dict[str, Any]], None]) -> None:
+                 on_change: Callable[[dict[str, Any]], None], *, sim_time: bool = True) -> None:
         self._node = node
+        self._sim_time = sim_time
         self._table = table
         self._on_change = on_change
         self.values: dict[str, Any] = {}
         overrides = _start_up_overrides(node)
-        sim_time = overrides.get(USE_SIM_TIME)
-        if sim_time is not None and sim_time.value is not True:
-            raise SystemExit(f"{node.get_name()}: {SIM_TIME_FIXED}; got {USE_SIM_TIME}:={sim_time.value}")
-        node.set_parameters([Parameter(USE_SIM_TIME, Parameter.Type.BOOL, True)])
+        requested = overrides.get(USE_SIM_TIME)
+        if requested is not None and requested.value is not sim_time:
+            raise SystemExit(f"{node.get_name()}: {SIM_TIME_FIXED}; got {USE_SIM_TIME}:={requested.value}")
+        node.set_parameters([Parameter(USE_SIM_TIME, Parameter.Type.BOOL, sim_time)])
         for name, spec in table.items():
             default: Any = spec.default
             if name in overrides:
@@ -198,7 +199,7 @@ class ParameterBinder:
         changes: dict[str, Any] = {}
         try:
             for parameter in parameters:
-                if parameter.name == USE_SIM_TIME and parameter.value is not True:
+                if parameter.name == USE_SIM_TIME and parameter.value is not self._sim_time:
                     raise ValueError(SIM_TIME_FIXED)
                 spec = self._table.get(parameter.name)
                 if spec is None:
@@ -405,10 +406,11 @@ def wants_help(args: list[str]) -> bool:
 
 def _help_text(node_factory: Callable[[], Node]) -> str:
     table: Mapping[str, ParameterSpec] = getattr(node_factory, "PARAMETER_TABLE", {})
-    return node_help(sys.modules[getattr(node_factory, "__module__", "__main__")], table)
+    return node_help(sys.modules[getattr(node_factory, "__module__", "__main__")], table,
+                     sim_time=getattr(node_factory, "SIM_TIME", True))
 
 
-def node_help(module: ModuleType, table: Mapping[str, ParameterSpec]) -> str:
+def node_help(module: ModuleType, table: Mapping[str, ParameterSpec], *, sim_time: bool = True) -> str:
     """A node's ``--help``: its module's docstring, how ``ros2 run`` starts it (the console
     script that runs the module's ``main``) and its parameters with defaults, units, ranges."""
     name = module.__spec__.name if module.__spec__ is not None else module.__name__
@@ -418,6 +420,6 @@ def node_help(module: ModuleType, table: Mapping[str, ParameterSpec]) -> str:
     lines = [(module.__doc__ or "").strip(), "",
              f"Usage: {command} [--ros-args {ros_args}-r __ns:=/NAMESPACE]", "", "Parameters:"]
     lines += [f"  {key} (default {spec.default!r}): {spec.describe()}" for key, spec in table.items()]
-    lines.append(f"  {USE_SIM_TIME} (default True): {SIM_TIME_FIXED}")
+    lines.append(f"  {USE_SIM_TIME} (default {sim_time}): {SIM_TIME_FIXED}")
     return "\n".join(lines)
 

@@ -20,8 +20,8 @@ Modes (parameter ``lockstep``):
 - realtime: a wall-clock timer steps at ``publish_rate`` with the latest command; a command
   older than ``command_timeout`` (wall time) becomes zero torque, reported on /diagnostics.
 
-Like every node of the stack it runs with ``use_sim_time`` true (its node clock follows its
-own ``/clock``); its loop timers run on the steady wall clock.
+It is the one node with ``use_sim_time`` false (fixed): it publishes ``/clock`` and paces
+itself by the steady wall clock.
 
 The policies (lockstep, watchdog, loop statistics, command validation) are ROS-free cores in
 :mod:`rrrobot_sim.stepping`; the legs' motors and friction are :mod:`rrrobot_sim.actuator`. A
@@ -72,10 +72,11 @@ CONTACT_REPORT_PERIOD_NS = NANOSECONDS
 
 class SimulatorNode(Node):
     PARAMETER_TABLE = SIMULATOR
+    SIM_TIME = False
 
     def __init__(self) -> None:
         super().__init__("simulator")
-        self.params = ParameterBinder(self, SIMULATOR, self._on_parameters)
+        self.params = ParameterBinder(self, SIMULATOR, self._on_parameters, sim_time=self.SIM_TIME)
         v = self.params.values
         self.sim = configure.simulation(v, self._initial_legs(v))
         self.diagnostics = Diagnostics(self, "rrrobot_sim")
@@ -119,8 +120,8 @@ class SimulatorNode(Node):
         return (legs[0], legs[1])
 
     def _start_timer(self) -> Timer:
-        """The loop's timer runs on the steady wall clock: the node's own clock is sim time
-        (``use_sim_time``, as on every node), which this timer is what advances."""
+        """The loop's timer runs on the steady clock: wall time, immune to the system clock
+        being set."""
         period = TIMER_PERIOD_LOCKSTEP if self.lockstep_mode else 1.0 / self.params.values["publish_rate"]
         return self.create_timer(period, self._on_timer, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
