@@ -10,7 +10,7 @@ gait that runs; a change starts with a smooth move from the current pose, and na
 that runs already changes nothing. ``leg_targets`` drive the ``manual`` gait; gains and Gait
 3's shape are retunable live. Unknown gait names and bad targets are refused with the list of
 valid gaits (log and /diagnostics) and the current gait goes on. On shutdown it sends a zero
-torque command and waits (at most 0.25 s) until the simulator has acknowledged it.
+torque command and waits (at most 0.5 s) until the simulator has acknowledged it.
 """
 
 from __future__ import annotations
@@ -41,10 +41,11 @@ from rrrobot_msgs_py.ros import (
 )
 
 NANOSECONDS = 1_000_000_000
-SHUTDOWN_ACK_TIMEOUT = 0.25
+SHUTDOWN_ACK_TIMEOUT = 0.5
 """Seconds the node waits on its way out for the readers to acknowledge the zero command: a
-live reader on the host acknowledges within milliseconds, and a node killed together with
-the simulator (its launcher died) must still be gone within a second."""
+live reader on the host acknowledges within milliseconds (tenths of a second on a loaded
+machine), and a node killed together with the simulator (its launcher died) must still be
+gone within a second."""
 
 
 class GaitControllerNode(Node):
