@@ -173,7 +173,7 @@ class ParameterBinder:
                 except ParameterValueError as exc:
                     raise SystemExit(f"{node.get_name()}: {exc}") from exc
             if spec.kind == "float_list" and not default:
-                value = _declare_double_array(node, name, descriptor(spec), overrides)
+                value = _declare_double_array(node, spec, overrides)
             else:
                 value = node.declare_parameter(name, default, descriptor(spec)).value
             try:
@@ -217,18 +217,22 @@ class ParameterBinder:
         return SetParametersResult(successful=True)
 
 
-def _declare_double_array(node: Node, name: str, parameter_descriptor: ParameterDescriptor,
-                          overrides: dict[str, Parameter]) -> list[float]:
-    """Declare ``name``, an array of doubles that is empty by default. rclpy takes an empty
+def _declare_double_array(node: Node, spec: ParameterSpec, overrides: dict[str, Parameter]) -> list[float]:
+    """Declare ``spec``, an array of doubles that is empty by default. rclpy takes an empty
     list for a byte array, and a bare type for unset ("not set" to `ros2 param get`, left out
     of `ros2 param dump`): declare the type, then set a typed empty value unless a non-empty
-    override gave one."""
+    override gave one (a read-only parameter gets its read-only descriptor after that)."""
+    name = spec.name
     if name in overrides and not overrides[name].value:
         del overrides[name]
-    value = node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, parameter_descriptor).value
+    writable = descriptor(spec)
+    writable.read_only = False
+    value = node.declare_parameter(name, Parameter.Type.DOUBLE_ARRAY, writable).value
     if value is None:
         node.set_parameters([Parameter(name, Parameter.Type.DOUBLE_ARRAY, [])])
-        return []
+        value = []
+    if spec.read_only:
+        node.set_descriptor(name, descriptor(spec))
     return list(value)
 
 
