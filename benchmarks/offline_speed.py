@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from rrrobot_bags import BagWriter
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import run_offline
 from rrrobot_gaits.configure import controller as make_controller
-from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_sim.models import Model
 from rrrobot_sim.parameters import RobotParameters
 from rrrobot_sim.simulation import Simulation

@@ -25,8 +25,8 @@ from pathlib import Path
 
 from mcap.writer import CompressionType, Writer
 
+from rrrobot_bags import BagReader, BagWriter
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagReader, BagWriter
 from rrrobot_msgs_py.definitions import full_definition
 from rrrobot_msgs_py.qos import TOPIC_QOS
 

@@ -6,7 +6,7 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/.venv"
 python="${PYTHON:-python3}"
-packages=(rrrobot_msgs_py rrrobot_sim rrrobot_gaits rrrobot_estimator rrrobot_bringup)
+packages=(rrrobot_msgs_py rrrobot_bags rrrobot_sim rrrobot_gaits rrrobot_estimator rrrobot_bringup)
 
 inputs=("$root/requirements.txt" "$root/requirements-dev.txt")
 for pkg in "${packages[@]}"; do

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from rrrobot_bags import BagReader
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagReader
 from rrrobot_msgs_py.messages import JointStateMsg
 
 RRROBOT = [sys.executable, "-m", "rrrobot_bringup.cli"]

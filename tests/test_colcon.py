@@ -15,6 +15,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 NODE_RUN_SECONDS = 4.0
 EXECUTABLES = {
+    "rrrobot_msgs_py": {},
+    "rrrobot_bags": {},
     "rrrobot_sim": {"simulator": "[simulator]"},
     "rrrobot_gaits": {"gait_controller": "[gait_controller]", "teleop_keyboard": "needs a terminal"},
     "rrrobot_estimator": {"odometry": "[odometry]"},

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from rrrobot_bags import BagReader
 from rrrobot_msgs_py import conversions, names
-from rrrobot_msgs_py.bag import BagReader
 from rrrobot_msgs_py.messages import DiagnosticStatusMsg, JointStateMsg, OdometryMsg
 
 from .conftest import Client, Processes, children, running

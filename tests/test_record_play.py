@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from rrrobot_bags import BagReader
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagReader
 
 ROOT = Path(__file__).resolve().parents[1]
 GOLDEN = ROOT / "bags" / "gait1_roll_yaw.mcap"

@@ -12,9 +12,9 @@ from typing import Any
 import pytest
 import yaml
 
+from rrrobot_bags import BagReader
 from rrrobot_bringup.config import RunConfig
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagReader
 from rrrobot_msgs_py.messages import JointStateMsg, OdometryMsg
 from rrrobot_msgs_py.ros import msg_type, topic_qos
 

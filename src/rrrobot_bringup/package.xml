@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rrrobot_msgs_py</exec_depend>
+  <exec_depend>rrrobot_bags</exec_depend>
   <exec_depend>rrrobot_sim</exec_depend>
   <exec_depend>rrrobot_gaits</exec_depend>
   <exec_depend>rrrobot_estimator</exec_depend>

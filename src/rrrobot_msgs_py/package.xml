@@ -3,7 +3,7 @@
 <package format="3">
   <name>rrrobot_msgs_py</name>
   <version>0.1.0</version>
-  <description>The RRRobot interface contract as code: names, QoS, parameters, CDR messages, MCAP bags.</description>
+  <description>The RRRobot interface contract as code: names, QoS, parameters, CDR messages.</description>
   <maintainer email="maintainers@rrrobot.invalid">RRRobot maintainers</maintainer>
   <license>Apache-2.0</license>
 

@@ -15,7 +15,7 @@ setup(
     zip_safe=True,
     maintainer='RRRobot maintainers',
     maintainer_email='maintainers@rrrobot.invalid',
-    description='The RRRobot interface contract as code: names, QoS, parameters, CDR messages, MCAP bags.',
+    description='The RRRobot interface contract as code: names, QoS, parameters, CDR messages.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from datetime import UTC, datetime
 
-from rrrobot_msgs_py.bag import BagInfo
+from rrrobot_bags import BagInfo
 
 SUMMARY_PARAMETERS = ("simulator.model", "gait_controller.gait", "gait_controller.cycles",
                       "gait_controller.kp", "gait_controller.kd", "simulator.publish_rate",
@@ -25,8 +25,10 @@ def _stamp(ns: int) -> str:
 
 
 def format_info(info: BagInfo, *, verbose: bool = False) -> str:
+    files = [str(info.path)] if info.files == [info.path] else [str(f) for f in info.files]
     lines = [
-        f"Files:             {info.path}",
+        f"Files:             {files[0]}",
+        *(f"                   {f}" for f in files[1:]),
         f"Bag size:          {_size(info.size_bytes)}",
         "Storage id:        mcap",
         f"Duration:          {info.duration_ns / 1e9:.9f}s",
@@ -36,8 +38,10 @@ def format_info(info: BagInfo, *, verbose: bool = False) -> str:
         f"Chunk compression: {', '.join(sorted(info.compression)) or 'none'}",
     ]
     if info.truncated:
-        lines.append(f"Recovered:         file is truncated ({info.problem}); "
-                     f"{info.message_count} messages in complete chunks recovered")
+        damage = (f"; {_size(info.recovered_bytes)} of {_size(info.damaged_bytes)} of the damaged "
+                  "file(s) read") if info.damaged_bytes else ""
+        lines.append(f"Recovered:         bag is truncated ({info.problem}); "
+                     f"{info.message_count} messages in complete chunks recovered{damage}")
     lines.append("Topic information:")
     width = max((len(t) for t in info.topics), default=0)
     for topic in sorted(info.topics):

@@ -37,7 +37,7 @@ def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignor
     overrides = {"model": args.model, "gait": args.gait, "cycles": cycles}
     base = None
     if getattr(args, "from_bag", None):
-        from rrrobot_msgs_py.bag import BagReader
+        from rrrobot_bags import BagReader
 
         base = RunConfig.metadata_parameters(BagReader(args.from_bag).info.run_parameters)
     return RunConfig.from_cli(args.assignments, args.params_files, overrides, base=base,
@@ -56,12 +56,12 @@ def _run_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    from rrrobot_bags import BagWriter
     from rrrobot_bringup.offline import default_duration, format_summary, run_offline, summary
     from rrrobot_bringup.progress import ProgressBar
-    from rrrobot_msgs_py.bag import BagWriter
 
     if args.from_bag and args.duration is None:
-        from rrrobot_msgs_py.bag import BagReader
+        from rrrobot_bags import BagReader
 
         args.duration = BagReader(args.from_bag).info.end_ns / 1e9  # the same span as the bag
     config = _run_config(args)
@@ -130,7 +130,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
           + (f", {args.duration:g} s of sim time" if args.duration else ", Ctrl-C to stop"), flush=True)
     log_dir = Path(args.log_dir) if args.log_dir else None
     if args.record:
-        from rrrobot_msgs_py.bag import BagWriter
+        from rrrobot_bags import BagWriter
 
         Path(args.record).parent.mkdir(parents=True, exist_ok=True)
         with BagWriter(args.record, compression=args.compression,
@@ -225,8 +225,8 @@ def cmd_figures(args: argparse.Namespace) -> int:
 
 
 def cmd_info(args: argparse.Namespace) -> int:
+    from rrrobot_bags import BagReader
     from rrrobot_bringup.bag_info import format_info
-    from rrrobot_msgs_py.bag import BagReader
 
     reader = BagReader(args.bag)
     print(format_info(reader.info, verbose=args.verbose))
@@ -341,9 +341,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _is_user_error(exc: Exception) -> bool:
+    from rrrobot_bags import BagError
     from rrrobot_bringup.launch import LaunchError
     from rrrobot_gaits.gaits import GaitError
-    from rrrobot_msgs_py.bag import BagError
     from rrrobot_msgs_py.parameters import ParameterValueError
     from rrrobot_sim.parameters import ParameterError
 

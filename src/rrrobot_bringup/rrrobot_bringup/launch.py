@@ -24,11 +24,11 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rrrobot_bags import BagWriter
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult
 from rrrobot_bringup.recorder import FLUSH_PERIOD
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.conversions import legs_of
 from rrrobot_msgs_py.messages import (

@@ -15,12 +15,12 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rrrobot_bags import BagWriter
 from rrrobot_bringup.config import RunConfig
 from rrrobot_estimator.unicycle import roll_yaw_rates
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits.gaits import GaitError
 from rrrobot_msgs_py import conversions, names
-from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
 from rrrobot_msgs_py.timing import RateLimiter

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import yaml
 
+from rrrobot_bags import BagError, BagMessage, BagReader
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagError, BagMessage, BagReader
 from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import QosSpec
 

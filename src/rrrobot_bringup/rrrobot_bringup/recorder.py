@@ -18,8 +18,8 @@ from typing import Any
 
 from rclpy.node import Node
 
+from rrrobot_bags import BagWriter
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
 from rrrobot_msgs_py.ros import message_class, qos_profile
 

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rrrobot_bags import BagError, BagReader, BagWriter
 from rrrobot_msgs_py import conversions, names
-from rrrobot_msgs_py.bag import BagError, BagReader, BagWriter
 from rrrobot_msgs_py.messages import ClockMsg, JointStateMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
 

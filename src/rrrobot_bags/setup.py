@@ -1,0 +1,24 @@
+from setuptools import find_packages, setup
+
+package_name = 'rrrobot_bags'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='RRRobot maintainers',
+    maintainer_email='maintainers@rrrobot.invalid',
+    description='rosbag2-compatible MCAP bags for RRRobot runs: split writer, indexed reader.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)
