@@ -73,6 +73,28 @@ def test_info_reports_topics_and_parameters(tmp_path: Path) -> None:
     assert out.returncode == 0 and "truncated" in out.stdout
 
 
+def test_split_bag_holds_what_one_file_holds(tmp_path: Path) -> None:
+    runs = {"whole": [], "by_size": ["--max-bag-size", "60000"], "by_time": ["--max-bag-duration", "1.5"]}
+    for name, extra in runs.items():
+        out = rrrobot("simulate", "--gait", "gait1", "--cycles", "1", "-o", f"{name}.mcap", "-q", *extra,
+                      cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+    whole = [(m.topic, m.log_time_ns, m.data) for m in BagReader(tmp_path / "whole.mcap").messages()]
+    for name in ("by_size", "by_time"):
+        assert not (tmp_path / f"{name}.mcap").exists()
+        pieces = sorted((tmp_path / name).glob("*.mcap"))
+        assert len(pieces) >= 3 and (tmp_path / name / "metadata.yaml").is_file()
+        reader = BagReader(tmp_path / name)
+        assert [(m.topic, m.log_time_ns, m.data) for m in reader.messages()] == whole
+        out = rrrobot("info", name, cwd=tmp_path)
+        assert out.returncode == 0 and "Recovered" not in out.stdout
+        assert all(p.name in out.stdout for p in pieces)
+        assert f"Messages:          {len(whole)}" in out.stdout
+    out = rrrobot("simulate", "--gait", "gait1", "--cycles", "1", "-o", "bad.mcap", "--max-bag-size", "-5",
+                  cwd=tmp_path)
+    assert out.returncode == 2 and "max-bag-size must be >= 0" in out.stderr
+
+
 def test_every_command_has_help(tmp_path: Path) -> None:
     for command in ("simulate", "launch", "record", "play", "info", "teleop", "figures"):
         out = rrrobot(command, "--help", cwd=tmp_path)

@@ -241,7 +241,7 @@ def _indexed_messages(piece: _Piece, topics: set[str] | None, start_ns: int | No
         try:
             for schema, channel, message in reader.iter_messages(
                     topics=sorted(topics) if topics is not None else None,
-                    start_time=start_ns, end_time=end_ns, log_time_order=True):
+                    starting_at=start_ns, ending_before=end_ns, log_time_order=True):
                 yield BagMessage(channel.topic, schema.name if schema else "", message.log_time,
                                  bytes(message.data))
         except DAMAGE as exc:

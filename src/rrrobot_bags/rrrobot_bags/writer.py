@@ -183,7 +183,8 @@ class BagWriter:
         Bytes per chunk before it is compressed and written; a crash loses at most one.
     max_bag_size:
         Bytes (0: no limit): a piece is closed before the bytes written plus the open chunk's
-        uncompressed bytes would pass it; its summary then adds a few hundred bytes.
+        uncompressed bytes would pass it; the rosbag2 metadata record and the summary
+        (schemas, channels and indexes again: a few KB) come on top, as in rosbag2.
     max_bag_duration:
         Seconds of log (sim) time per piece (0: no limit): a message at least this much later
         than the piece's first starts a new piece.

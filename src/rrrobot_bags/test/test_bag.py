@@ -13,10 +13,10 @@ from rrrobot_msgs_py.messages import ClockMsg, JointStateMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
 
 
-def write_bag(path: Path, steps: int = 500, compression: str = "zstd") -> list[JointStateMsg]:
+def write_bag(path: Path, steps: int = 500, compression: str = "zstd", **split: float) -> list[JointStateMsg]:
     written = []
     with BagWriter(path, compression=compression, run_metadata={"simulator.model": "yaw"},
-                   chunk_size=4096) as bag:
+                   chunk_size=4096, **split) as bag:  # type: ignore[arg-type]
         for topic in (names.CLOCK, names.JOINT_STATES):
             bag.add_topic(topic, names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
         for k in range(steps):
@@ -102,3 +102,138 @@ def test_bad_files_give_one_line_errors(tmp_path: Path) -> None:
         BagReader(text)
     with pytest.raises(BagError, match="unknown compression"):
         BagWriter(tmp_path / "x.mcap", compression="gzip")
+
+
+def _piece_summary(path: Path) -> tuple[dict[str, int], set[str], int, int]:
+    """What one piece holds, read on its own through its index: counts per topic, metadata
+    record names, first and last log time."""
+    from mcap.reader import make_reader
+
+    with path.open("rb") as handle:
+        reader = make_reader(handle, validate_crcs=True)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert {s.name for s in summary.schemas.values()} == {"rosgraph_msgs/msg/Clock",
+                                                              "sensor_msgs/msg/JointState"}
+        for channel in summary.channels.values():
+            assert "offered_qos_profiles" in channel.metadata and channel.metadata["topic_type_hash"]
+        counts = {summary.channels[c].topic: n for c, n in summary.statistics.channel_message_counts.items()}
+        records = {m.name for m in reader.iter_metadata()}
+        assert sum(1 for _ in reader.iter_messages()) == summary.statistics.message_count
+        return counts, records, summary.statistics.message_start_time, summary.statistics.message_end_time
+
+
+def _messages_end(path: Path) -> int:
+    """Offset where a piece's last chunk (with its message indexes) ends."""
+    from mcap.reader import make_reader
+
+    with path.open("rb") as handle:
+        summary = make_reader(handle).get_summary()
+    assert summary is not None
+    return max(c.chunk_start_offset + c.chunk_length + c.message_index_length for c in summary.chunk_indexes)
+
+
+@pytest.mark.parametrize("split", [{"max_bag_size": 20_000}, {"max_bag_duration": 1.0}])
+def test_split_bag_pieces_are_complete_and_hold_every_message_once(tmp_path: Path,
+                                                                   split: dict[str, float]) -> None:
+    written = write_bag(tmp_path / "run.mcap", steps=2000, **split)
+    directory = tmp_path / "run"
+    pieces = sorted(directory.glob("run_*.mcap"), key=lambda p: int(p.stem.split("_")[-1]))
+    assert [p.name for p in pieces] == [f"run_{k}.mcap" for k in range(len(pieces))]
+    assert len(pieces) >= 5
+    meta = yaml.safe_load((directory / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["relative_file_paths"] == [p.name for p in pieces]
+    assert meta["message_count"] == 2 * len(written)
+    total: dict[str, int] = {}
+    for piece, entry in zip(pieces, meta["files"], strict=True):
+        counts, records, first, last = _piece_summary(piece)
+        assert records == {"rosbag2", "rrrobot"}
+        assert entry["message_count"] == sum(counts.values())
+        for topic, n in counts.items():
+            total[topic] = total.get(topic, 0) + n
+        if "max_bag_size" in split:
+            # the limit holds for the messages; the metadata record and the summary come on top
+            assert _messages_end(piece) <= split["max_bag_size"]
+        else:
+            assert last - first < 1_000_000_000
+    assert total == {names.CLOCK: len(written), names.JOINT_STATES: len(written)}
+    reader = BagReader(directory)
+    assert not reader.info.truncated and reader.info.files == pieces
+    assert reader.info.topics[names.JOINT_STATES].count == len(written)
+    assert reader.info.run_parameters == {"simulator.model": "yaw"}
+    back = [JointStateMsg.decode(m.data) for m in reader.messages([names.JOINT_STATES])]
+    assert back == written
+    window = list(reader.messages([names.CLOCK], start_ns=2_000_000_000, end_ns=3_000_000_000))
+    assert [m.log_time_ns for m in window] == list(range(2_000_000_000, 3_000_000_000, 5_000_000))
+
+
+def test_rosbags_reads_our_split_bag(tmp_path: Path) -> None:
+    rosbags = pytest.importorskip("rosbags.rosbag2")
+    written = write_bag(tmp_path / "run.mcap", steps=1000, max_bag_duration=1.0)
+    with rosbags.Reader(tmp_path / "run") as reader:
+        assert reader.message_count == 2 * len(written)
+        stamps = [t for c, t, _ in reader.messages() if c.topic == names.JOINT_STATES]
+    assert stamps == [k * 5_000_000 for k in range(len(written))]
+
+
+def test_split_bag_of_a_killed_recorder_is_recovered(tmp_path: Path) -> None:
+    """The pieces closed before a crash are whole; the open one keeps its complete chunks."""
+    bag = BagWriter(tmp_path / "run.mcap", max_bag_duration=1.0, chunk_size=4096)
+    for topic in (names.CLOCK, names.JOINT_STATES):
+        bag.add_topic(topic, names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+    for k in range(500):
+        bag.write(names.CLOCK, k * 5_000_000, ClockMsg(k * 5_000_000).encode())
+    bag.flush()  # what a SIGKILL leaves: no close
+    info = BagReader(tmp_path / "run").info
+    assert info.truncated and "run_2.mcap" in info.problem
+    assert len(info.files) == 3 and 400 <= info.topics[names.CLOCK].count < 500
+    assert 0 < info.recovered_bytes <= info.damaged_bytes
+    messages = list(BagReader(tmp_path / "run").messages())
+    assert [m.log_time_ns for m in messages] == [k * 5_000_000 for k in range(len(messages))]
+
+
+def test_bad_split_options_and_directories(tmp_path: Path) -> None:
+    with pytest.raises(BagError, match="max-bag-size"):
+        BagWriter(tmp_path / "a.mcap", max_bag_size=-1)
+    with pytest.raises(BagError, match="max-bag-duration"):
+        BagWriter(tmp_path / "a.mcap", max_bag_duration=float("nan"))
+    (tmp_path / "taken").mkdir()
+    (tmp_path / "taken" / "other.txt").write_text("x")
+    with pytest.raises(BagError, match="already exists"):
+        BagWriter(tmp_path / "taken.mcap", max_bag_size=10_000)
+    with pytest.raises(BagError, match="holds no bag"):
+        BagReader(tmp_path / "taken")
+
+
+DISK_FULL = """
+import resource, sys
+from rrrobot_bags import BagError, BagWriter
+from rrrobot_msgs_py import names
+from rrrobot_msgs_py.messages import ClockMsg
+from rrrobot_msgs_py.qos import TOPIC_QOS
+resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, 60_000))
+try:
+    with BagWriter(sys.argv[1], chunk_size=4096) as bag:
+        bag.add_topic(names.CLOCK, names.TOPIC_TYPES[names.CLOCK], TOPIC_QOS[names.CLOCK])
+        for k in range(100_000):
+            bag.write(names.CLOCK, k, ClockMsg(k).encode() + bytes(k % 97))
+except BagError as exc:
+    print(exc)
+    sys.exit(2)
+"""
+
+
+def test_disk_full_is_one_line_and_what_was_written_is_readable(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    path = tmp_path / "full.mcap"
+    done = subprocess.run([sys.executable, "-c", DISK_FULL, str(path)], capture_output=True, text=True,
+                          timeout=60, check=False)
+    assert done.returncode == 2, done.stderr
+    assert done.stdout.count("\n") == 1 and "File too large" in done.stdout and not done.stderr
+    info = BagReader(path).info
+    assert info.truncated and info.topics[names.CLOCK].count > 1000
+    stamps = [m.log_time_ns for m in BagReader(path).messages()]
+    assert stamps == list(range(len(stamps)))

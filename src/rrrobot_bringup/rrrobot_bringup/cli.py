@@ -56,7 +56,6 @@ def _run_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from rrrobot_bags import BagWriter
     from rrrobot_bringup.offline import default_duration, format_summary, run_offline, summary
     from rrrobot_bringup.progress import ProgressBar
 
@@ -74,10 +73,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     output = None if args.no_record else Path(args.output or _default_output(config))
     bar = ProgressBar("simulate", enabled=not args.quiet)
     if output is not None:
-        output.parent.mkdir(parents=True, exist_ok=True)
-        with BagWriter(output, compression=args.compression,
-                       run_metadata=_run_metadata(config, "simulate")) as bag:
+        with _bag_writer(args, output, _run_metadata(config, "simulate")) as bag:
             result = run_offline(config, duration, bag=bag, progress=bar.update)
+        output = bag.path
     else:
         result = run_offline(config, duration, progress=bar.update)
     bar.close()
@@ -112,6 +110,24 @@ def _run_metadata(config, command: str) -> dict[str, str]:  # type: ignore[no-un
     return {"command": command, **version_info(), **config.flat()}
 
 
+def _add_bag_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    parser.add_argument("--max-bag-size", type=int, default=0, metavar="BYTES",
+                        help="split the bag into pieces of at most this many bytes, as ros2 bag "
+                             "record does: a directory NAME/ with NAME_0.mcap, ... and "
+                             "metadata.yaml (default 0: one file)")
+    parser.add_argument("--max-bag-duration", type=float, default=0.0, metavar="SECONDS",
+                        help="split the bag into pieces of at most this much sim time (default 0)")
+
+
+def _bag_writer(args: argparse.Namespace, path: Path, run_metadata: dict[str, str]):  # type: ignore[no-untyped-def]
+    from rrrobot_bags import BagWriter
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return BagWriter(path, compression=args.compression, run_metadata=run_metadata,
+                     max_bag_size=args.max_bag_size, max_bag_duration=args.max_bag_duration)
+
+
 def cmd_launch(args: argparse.Namespace) -> int:
     from rrrobot_bringup.launch import launch
     from rrrobot_bringup.offline import default_duration, format_summary, summary
@@ -130,13 +146,10 @@ def cmd_launch(args: argparse.Namespace) -> int:
           + (f", {args.duration:g} s of sim time" if args.duration else ", Ctrl-C to stop"), flush=True)
     log_dir = Path(args.log_dir) if args.log_dir else None
     if args.record:
-        from rrrobot_bags import BagWriter
-
-        Path(args.record).parent.mkdir(parents=True, exist_ok=True)
-        with BagWriter(args.record, compression=args.compression,
-                       run_metadata=_run_metadata(config, "launch")) as bag:
+        with _bag_writer(args, Path(args.record), _run_metadata(config, "launch")) as bag:
             outcome = launch(config, duration=args.duration, realtime=args.realtime,
                              namespace=namespace, progress=bar.update, log_dir=log_dir, bag=bag)
+        args.record = bag.path
     else:
         outcome = launch(config, duration=args.duration, realtime=args.realtime, namespace=namespace,
                          progress=bar.update, log_dir=log_dir)
@@ -183,10 +196,9 @@ def cmd_record(args: argparse.Namespace) -> int:
             validate_full_topic_name(names.resolve(topic, namespace))
     except (InvalidTopicNameException, InvalidNamespaceException) as exc:
         raise UsageError(str(exc).splitlines()[0]) from exc
-    Path(args.output).parent.mkdir(parents=True, exist_ok=True)
-    counts = record(args.output, args.topics, namespace=namespace, compression=args.compression,
-                    run_metadata={"command": "record", **version_info()}, duration=args.duration)
-    print(f"rrrobot record: {sum(counts.values())} messages written to {args.output}")
+    with _bag_writer(args, Path(args.output), {"command": "record", **version_info()}) as bag:
+        counts = record(bag, args.topics, namespace=namespace, duration=args.duration)
+    print(f"rrrobot record: {sum(counts.values())} messages written to {bag.path}")
     for topic, count in sorted(counts.items()):
         print(f"  {topic:<24} {count}")
     return 0
@@ -247,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--duration", type=float, help="sim seconds to run (overrides --cycles' end)")
     sim.add_argument("--output", "-o", help="MCAP file (default runs/MODEL-GAIT-TIME.mcap)")
     sim.add_argument("--no-record", action="store_true", help="do not write a bag")
-    sim.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    _add_bag_options(sim)
     sim.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
     sim.add_argument("--from-bag", metavar="MCAP",
                      help="re-simulate the run recorded in a bag: its parameters and duration")
@@ -268,7 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     lau.add_argument("--namespace", default="", help="namespace of every node and topic")
     lau.add_argument("--log-dir", help="keep each node's output in DIR/NODE.log")
     lau.add_argument("--record", metavar="MCAP", help="record every topic of the stack to this bag")
-    lau.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    _add_bag_options(lau)
     lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
     lau.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     lau.set_defaults(func=cmd_launch)
@@ -279,13 +291,13 @@ def build_parser() -> argparse.ArgumentParser:
     rec.add_argument("topics", nargs="*", help="topics to record (default: the stack's)")
     rec.add_argument("--output", "-o", required=True, help="MCAP file to write")
     rec.add_argument("--namespace", default="", help="namespace of relative topic names")
-    rec.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
+    _add_bag_options(rec)
     rec.add_argument("--duration", type=float, help="stop after this much sim time, s")
     rec.set_defaults(func=cmd_record)
 
     ply = sub.add_parser("play", help="publish a bag's topics with their QoS and /clock",
                          description="Plays a bag onto its topics, paced by log time.")
-    ply.add_argument("bag", help="MCAP file")
+    ply.add_argument("bag", help="MCAP file or split bag directory")
     ply.add_argument("--rate", type=float, default=1.0, help="speed factor (1.0)")
     ply.add_argument("--loop", action="store_true", help="start again at the end")
     ply.add_argument("--topics", nargs="+", help="only these topics")
@@ -312,7 +324,7 @@ def build_parser() -> argparse.ArgumentParser:
     fig.set_defaults(func=cmd_figures)
 
     info = sub.add_parser("info", help="summarize a bag, like ros2 bag info")
-    info.add_argument("bag", help="MCAP file")
+    info.add_argument("bag", help="MCAP file or split bag directory")
     info.add_argument("--verbose", "-v", action="store_true", help="also list all run parameters")
     info.add_argument("--strict", action="store_true", help="exit 1 if the bag is truncated")
     info.set_defaults(func=cmd_info)

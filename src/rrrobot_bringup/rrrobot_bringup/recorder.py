@@ -181,10 +181,10 @@ def drain(executor: Any, recorder: Recorder) -> None:
             seen, quiet_since = now_seen, time.monotonic()
 
 
-def record(output: str, topics: list[str], *, namespace: str = "", compression: str = "zstd",
-           run_metadata: dict[str, str] | None = None, duration: float | None = None,
+def record(bag: BagWriter, topics: list[str], *, namespace: str = "", duration: float | None = None,
            echo: Callable[[str], None] = print) -> dict[str, int]:
-    """Record until SIGINT/SIGTERM (or ``duration`` sim seconds); returns messages per topic."""
+    """Record into ``bag`` until SIGINT/SIGTERM (or ``duration`` sim seconds); returns
+    messages per topic. The caller closes the bag."""
     import time
 
     import rclpy
@@ -199,24 +199,23 @@ def record(output: str, topics: list[str], *, namespace: str = "", compression: 
     executor = make_executor()
     executor.add_node(node)
     try:
-        with BagWriter(output, compression=compression, run_metadata=run_metadata) as bag:
-            end_ns = None if duration is None else round(duration * 1e9)
-            recorder = Recorder(node, bag, topics or list(STACK_TOPICS), namespace, end_ns=end_ns)
-            echo(f"rrrobot record: writing {output}; Ctrl-C to stop")
-            last_flush = last_discover = time.monotonic()
-            while not stop.requested and rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
-                now = time.monotonic()
-                if now - last_flush >= FLUSH_PERIOD:
-                    bag.flush()
-                    last_flush = now
-                if now - last_discover >= 0.5:
-                    recorder.discover()
-                    last_discover = now
-                if end_ns is not None and recorder.sim_now_ns >= end_ns:
-                    break
-            drain(executor, recorder)
-            return dict(recorder.received)
+        end_ns = None if duration is None else round(duration * 1e9)
+        recorder = Recorder(node, bag, topics or list(STACK_TOPICS), namespace, end_ns=end_ns)
+        echo(f"rrrobot record: writing {bag.path}; Ctrl-C to stop")
+        last_flush = last_discover = time.monotonic()
+        while not stop.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+            now = time.monotonic()
+            if now - last_flush >= FLUSH_PERIOD:
+                bag.flush()
+                last_flush = now
+            if now - last_discover >= 0.5:
+                recorder.discover()
+                last_discover = now
+            if end_ns is not None and recorder.sim_now_ns >= end_ns:
+                break
+        drain(executor, recorder)
+        return dict(recorder.received)
     finally:
         executor.shutdown()
         node.destroy_node()
