@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import IO
 
 import yaml
+import zstandard
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Chunk, Header, Metadata, Schema
@@ -31,7 +32,7 @@ from rrrobot_bags.errors import BagError
 from rrrobot_bags.layout import DIRECTORY_METADATA, MCAP_MAGIC, PROFILE, piece_name
 
 DAMAGE = (McapError, struct.error, EOFError, ValueError, OSError, RuntimeError, KeyError, IndexError,
-          UnicodeDecodeError, MemoryError)
+          OverflowError, UnicodeDecodeError, MemoryError, zstandard.ZstdError)
 """What the mcap library, zstd and lz4 raise on damaged bytes."""
 RECORD_SIZE_LIMIT = 1 << 30
 """No record of a bag of ours is near this; a corrupt length field beyond it is damage."""

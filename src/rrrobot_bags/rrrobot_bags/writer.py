@@ -186,8 +186,10 @@ class BagWriter:
         uncompressed bytes would pass it; the rosbag2 metadata record and the summary
         (schemas, channels and indexes again: a few KB) come on top, as in rosbag2.
     max_bag_duration:
-        Seconds of log (sim) time per piece (0: no limit): a message at least this much later
-        than the piece's first starts a new piece.
+        Seconds of log (sim) time per piece (0: no limit): piece k holds the messages logged
+        in [t0 + k·D, t0 + (k+1)·D), t0 the bag's first log time, so two identical runs split
+        alike; a message logged earlier than its piece's start (it arrived late) stays in the
+        piece being written.
     """
 
     def __init__(
@@ -219,6 +221,7 @@ class BagWriter:
         self._span = _Span()
         self._closed = False
         self._failed = False
+        self._piece_start_ns = 0  # where the open piece's duration counts from, ns of log time
         if self.split:
             self.path = bag_directory(Path(path))
             if self.path.exists() and (not self.path.is_dir() or any(self.path.iterdir())):
@@ -268,8 +271,10 @@ class BagWriter:
             raise BagError(f"topic {topic!r} was not added to the bag")
         if self._failed or self._closed:
             raise BagError(f"{self.path} is {'closed' if self._closed else 'no longer writable'}")
+        if self._span.first_ns is None:
+            self._piece_start_ns = log_time_ns
         if self.split and self._piece.span.total and self._full(log_time_ns, len(data)):
-            self._guard(self._roll_over)
+            self._guard(self._roll_over, log_time_ns)
         self._guard(self._piece.write, topic, log_time_ns,
                     log_time_ns if publish_time_ns is None else publish_time_ns, data)
         entry.count += 1
@@ -279,9 +284,12 @@ class BagWriter:
         piece = self._piece
         if self.max_bag_size and piece.size_estimate + size + MESSAGE_RECORD_OVERHEAD > self.max_bag_size:
             return True
-        return bool(self.max_duration_ns) and log_time_ns - piece.span.start_ns >= self.max_duration_ns
+        return bool(self.max_duration_ns) and log_time_ns >= self._piece_start_ns + self.max_duration_ns
 
-    def _roll_over(self) -> None:
+    def _roll_over(self, log_time_ns: int) -> None:
+        if self.max_duration_ns and log_time_ns >= self._piece_start_ns + self.max_duration_ns:
+            periods = (log_time_ns - self._piece_start_ns) // self.max_duration_ns
+            self._piece_start_ns += periods * self.max_duration_ns
         self._piece.close(self._topics)
         self._done.append((self._piece.path.name, self._piece.span))
         self._write_directory_metadata()

@@ -120,7 +120,10 @@ class CdrReader:
         if size == 0:
             return ""
         raw = bytes(self._take(size, 1))
-        return raw[:-1].decode()
+        try:
+            return raw[:-1].decode()
+        except UnicodeDecodeError as exc:
+            raise CdrError(f"string is not UTF-8 ({exc.reason} at byte {exc.start})") from exc
 
     def string_sequence(self) -> tuple[str, ...]:
         return tuple(self.string() for _ in range(self.uint32()))

@@ -74,7 +74,7 @@ class ParameterSpec:
         if kind == "float_list":
             if not isinstance(value, list | tuple) or not all(_is_number(v) for v in value):
                 raise ParameterValueError(f"{self.name} must be a list of numbers, got {value!r}")
-            values = [float(v) for v in value]
+            values = [float(self._representable(v)) for v in value]
             if self.length is not None and values and len(values) != self.length:
                 raise ParameterValueError(f"{self.name} needs {self.length} values, got {len(values)}")
             for v in values:
@@ -82,6 +82,7 @@ class ParameterSpec:
             return values
         if not _is_number(value):
             raise ParameterValueError(f"{self.name} must be a number, got {value!r}")
+        self._check_range(float(self._representable(value)))
         if kind == "int":
             if float(value) != int(value):
                 raise ParameterValueError(f"{self.name} must be an integer, got {value!r}")
@@ -89,6 +90,12 @@ class ParameterSpec:
         else:
             value = float(value)
         self._check_range(value)
+        return value
+
+    def _representable(self, value: int | float) -> int | float:
+        """``value`` if a ROS parameter (int64 or double) can hold it."""
+        if isinstance(value, int) and not -(2**63) <= value < 2**63:
+            raise ParameterValueError(f"{self.name} is an integer beyond a 64-bit parameter's range")
         return value
 
     def _check_range(self, value: float) -> None:
@@ -192,6 +199,15 @@ def defaults(table: Mapping[str, ParameterSpec]) -> dict[str, Any]:
             for name, s in table.items()}
 
 
+def _yaml_reason(exc: Exception) -> str:
+    """What a YAML error says, in one line (PyYAML's own text quotes the input over several)."""
+    problem, mark = getattr(exc, "problem", None), getattr(exc, "problem_mark", None)
+    if problem and mark is not None:
+        return f"{problem} (line {mark.line + 1}, column {mark.column + 1})"
+    lines = str(exc).splitlines()
+    return lines[0] if lines else type(exc).__name__
+
+
 def parse_assignment(text: str) -> tuple[str, Any]:
     """``NAME:=VALUE`` with VALUE read as YAML (``1.5``, ``true``, ``[0, 1]``, ``gait2``)."""
     if ":=" not in text:
@@ -199,8 +215,10 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     name, raw = text.split(":=", 1)
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
-    except yaml.YAMLError as exc:
-        raise ParameterValueError(f"cannot parse value of {name}: {exc}") from exc
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of over 4300 digits
+        raise ParameterValueError(f"cannot parse value of {name}: {_yaml_reason(exc)}") from exc
+    except RecursionError as exc:
+        raise ParameterValueError(f"cannot parse value of {name}: nested too deeply") from exc
     return name.strip(), value
 
 
