@@ -306,6 +306,9 @@ def launch(
                     set_paused(monitor.node, executor, namespace, True, stop)
                     _spin_for(executor, DRAIN)
                     break
+                if monitor.recorder is not None and monitor.recorder.failure is not None:
+                    reason = f"recording stopped: {monitor.recorder.failure}"
+                    break
                 dead = [n for n, p in processes.items() if p.poll() is not None]
                 if dead:
                     reason = f"{', '.join(dead)} exited early (see {logs}/{dead[0]}.log)"

@@ -18,7 +18,7 @@ from typing import Any
 
 from rclpy.node import Node
 
-from rrrobot_bags import BagWriter
+from rrrobot_bags import BagError, BagWriter
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
 from rrrobot_msgs_py.ros import message_class, qos_profile
@@ -80,7 +80,8 @@ class Recorder:
     Stack topics are subscribed at once with the stack's QoS; any other topic is subscribed
     when it appears in the graph (:meth:`discover`), with its publishers' QoS and the
     definition of its type from the ament share directories. ``on_message(topic, data)``
-    sees every message after it is written. With ``end_ns``, messages whose log time is later
+    sees every message after it is written. A write error ends recording and is kept in
+    :attr:`failure`. With ``end_ns``, messages whose log time is later
     are not written: a run of duration D holds exactly the samples of [0, D] on every topic,
     however long the stack takes to stop.
     """
@@ -97,6 +98,9 @@ class Recorder:
         self.resends: dict[str, int] = {}
         self.matched: dict[str, int] = {}
         """Publishers each subscription is matched with now (not only discovered)."""
+        self.failure: BagError | None = None
+        """The write error that ended recording (a callback must not raise it: rclpy would
+        log a traceback), for the spinning loop to raise."""
         self._last: dict[str, bytes] = {}
         self._announce = announce
         self.bag = bag
@@ -151,8 +155,12 @@ class Recorder:
         log_time = log_time_ns(type_name, data, self._now)
         if type_name in _STAMP_FIRST and self._last.get(topic) == data:
             self.resends[topic] = self.resends.get(topic, 0) + 1
-        elif self.end_ns is None or log_time <= self.end_ns:
-            self.bag.write(topic, log_time, data)
+        elif self.failure is None and (self.end_ns is None or log_time <= self.end_ns):
+            try:
+                self.bag.write(topic, log_time, data)
+            except BagError as exc:  # disk full: the caller stops and says so, once
+                self.failure = exc
+                return
             self.received[topic] += 1
             if type_name in _STAMP_FIRST:
                 self._last[topic] = data
@@ -205,6 +213,8 @@ def record(bag: BagWriter, topics: list[str], *, namespace: str = "", duration: 
         last_flush = last_discover = time.monotonic()
         while not stop.requested and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
+            if recorder.failure is not None:
+                raise recorder.failure
             now = time.monotonic()
             if now - last_flush >= FLUSH_PERIOD:
                 bag.flush()
