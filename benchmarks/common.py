@@ -1,0 +1,63 @@
+"""Helpers of the long-run benchmarks: a DDS domain of their own, process memory."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+from pathlib import Path
+from typing import IO
+
+DOMAIN_LOCKS = Path(os.environ.get("TMPDIR", "/tmp")) / "rrrobot-ros-domains"
+"""The same lock files as tests/conftest.py: a benchmark never shares a domain with a test."""
+
+
+def claim_domain() -> IO[str]:
+    """Lock the first free ROS domain (1..101), put it and localhost discovery in os.environ,
+    and return the lock's file, to keep open as long as the benchmark runs."""
+    DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
+    for domain in range(1, 102):
+        handle = (DOMAIN_LOCKS / f"{domain}.lock").open("a")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.close()
+            continue
+        os.environ["ROS_DOMAIN_ID"] = str(domain)
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        os.environ.pop("ROS_LOCALHOST_ONLY", None)
+        return handle
+    raise SystemExit("every ROS domain 1..101 is held by a concurrent run")
+
+
+def rss_mib(pid: int) -> float | None:
+    """Resident memory of ``pid`` in MiB (None once it has gone)."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    except (FileNotFoundError, ProcessLookupError):
+        return None
+    return None
+
+
+def children(pid: int) -> list[int]:
+    """Direct children of a process this benchmark started."""
+    found: list[int] = []
+    try:
+        for task in Path(f"/proc/{pid}/task").iterdir():
+            found += [int(c) for c in (task / "children").read_text().split()]
+    except FileNotFoundError:
+        pass
+    return found
+
+
+def process_name(pid: int) -> str:
+    """The node a child runs (its python -m module), or its command."""
+    try:
+        args = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except FileNotFoundError:
+        return str(pid)
+    words = [a.decode(errors="replace") for a in args if a]
+    if "-m" in words:
+        return words[words.index("-m") + 1].rsplit(".", 1)[-1]
+    return os.path.basename(words[-1]) if words else str(pid)
