@@ -8,7 +8,8 @@ how long until the simulator applied zero torque; lockstep: whether time waited)
 long after the restart control (non-zero torque answering the current state) and odometry
 resumed. Then the recorder is SIGKILLed mid-run (the bag is read back: recovered messages),
 and ``rrrobot record`` runs under a 200 kB file-size limit (its one-line error, what is
-readable). The test twins of these checks are in tests/test_robustness.py.
+readable). Last, the realtime simulator's state rate alone and under a 1 kHz flood of
+malformed commands. The test twins of these checks are in tests/test_robustness.py.
 
 ``.venv/bin/python benchmarks/faults.py``
 """
@@ -168,6 +169,37 @@ def recorder_cases(watch: Watch, logs: Path) -> None:
             process.wait(timeout=10)
 
 
+def flood_case(watch: Watch, logs: Path) -> None:
+    """The realtime simulator's state rate for 5 s alone, then for 5 s under a 1 kHz flood of
+    malformed joint_commands (the test twin asserts a loose bound)."""
+    from rrrobot_msgs_py import names
+    from rrrobot_msgs_py.messages import JointStateMsg
+    from rrrobot_msgs_py.ros import msg_type, topic_qos
+
+    bad = (b"\x00\x01\x00\x00\x05", JointStateMsg(0, ("leg1_joint",), effort=(0.1,)).encode(),
+           JointStateMsg(0, ("leg1_joint", "leg2_joint"), effort=(float("nan"), 0.0)).encode())
+    pub = watch.node.create_publisher(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
+                                      topic_qos(names.JOINT_COMMANDS))
+    sim = start("simulator", False, logs)
+    try:
+        watch.states.clear()
+        watch.until(lambda: len(watch.states) > 50, 60)
+        for label, rate in (("alone", 0.0), ("under a 1 kHz flood", 1000.0)):
+            first, begin, sent = len(watch.states), time.monotonic(), 0
+            while (now := time.monotonic()) < begin + 5.0:
+                while rate and sent < (now - begin) * rate:
+                    pub.publish(bad[sent % len(bad)])
+                    sent += 1
+                watch.rclpy.spin_once(watch.node, timeout_sec=0.0005)
+            states = watch.states[first:]
+            sim_rate = (states[-1][1] - states[0][1]) / 1e9 / (states[-1][0] - states[0][0])
+            print(f"  realtime simulator {label:<20} {len(states) / 5.0:6.1f} states/s (nominal 200), "
+                  f"sim time {sim_rate:.3f} s per wall s, {sent} malformed commands sent")
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.wait(timeout=10)
+
+
 def main() -> None:
     lock = claim_domain()
     logs = Path(tempfile.mkdtemp(prefix="rrrobot-faults-"))
@@ -178,6 +210,7 @@ def main() -> None:
             for victim in ("gait_controller", "simulator", "odometry"):
                 node_case(watch, lockstep, victim, logs)
         recorder_cases(watch, logs)
+        flood_case(watch, logs)
     finally:
         watch.close()
         lock.close()

@@ -62,7 +62,7 @@ def test_realtime_simulator_keeps_its_rate_under_a_flood_of_malformed_commands(
     assert sent >= 3000 and sim.poll() is None
     assert any("rejected command" in d for d in seen)
     # 200 Hz nominal over 4 s of wall time: the loop holds its rate, only the command is refused.
-    # (A loose bound on a shared machine; benchmarks/flood.py prints the figure.)
+    # (A loose bound on a shared machine; benchmarks/faults.py prints the figure.)
     assert steps >= 0.75 * 800 and sim_seconds >= 0.75 * 4.0, (steps, sim_seconds)
     assert all(s.effort[:2] == (0.0, 0.0) for s in states[first:])  # nothing malformed was applied
 
