@@ -234,13 +234,6 @@ class BagWriter:
             self.path = Path(path)
         self._piece = self._open_piece()
 
-    @property
-    def files(self) -> list[Path]:
-        """The MCAP files written so far (one unless split)."""
-        if not self.split:
-            return [self.path]
-        return [self.path / name for name, _ in self._done] + ([] if self._closed else [self._piece.path])
-
     def _open_piece(self) -> _Piece:
         path = self.path / piece_name(self.path, len(self._done)) if self.split else self.path
         piece = _Piece(path, self.compression, self._chunk_size, self._run_metadata)
