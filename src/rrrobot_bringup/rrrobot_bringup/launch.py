@@ -80,8 +80,11 @@ def node_command(node: str, params_file: Path, namespace: str) -> list[str]:
 
 SAMPLE_LIMIT = 200_000
 """Stamps the monitor keeps per stream (17 min at 200 Hz); past it, every other one is
-dropped and fewer are kept, so a run left going until Ctrl-C holds bounded memory. The
-summary's extremes then come from the decimated samples."""
+dropped and fewer are kept, so a run holds bounded memory. The summary's extremes then come
+from the decimated samples."""
+OPEN_ENDED_SAMPLE_LIMIT = 12_000
+"""The same for a run left going until Ctrl-C (1 min at 200 Hz): its memory is flat after the
+first minute (about 10 MB of samples) however long it runs."""
 
 
 @dataclass
@@ -101,6 +104,7 @@ class Collected:
     step_ns: int = 5_000_000
     stride: int = 1
     peak_friction_ratio: float = float("nan")
+    limit: int = SAMPLE_LIMIT
 
     def keeps(self, stamp_ns: int) -> bool:
         """Whether samples at ``stamp_ns`` are kept at the current decimation."""
@@ -110,7 +114,7 @@ class Collected:
         if not self.keeps(stamp_ns):
             return
         stream[stamp_ns] = value
-        if len(stream) > SAMPLE_LIMIT:
+        if len(stream) > self.limit:
             self.stride *= 2
             for samples in (self.states, self.references, self.torques, self.odom, self.truth,
                             self.arrival):
@@ -162,7 +166,8 @@ class Monitor:
         from rrrobot_bringup.recorder import STACK_TOPICS, Recorder, count_matches
         from rrrobot_msgs_py.ros import msg_type, topic_qos
 
-        self.data = Collected(step_ns=config.step_ns)
+        self.data = Collected(step_ns=config.step_ns,
+                              limit=SAMPLE_LIMIT if end_ns is not None else OPEN_ENDED_SAMPLE_LIMIT)
         # Wall time: the monitor reads sim time from the stamps (see Recorder.sim_now_ns).
         self.node = Node("rrrobot_launch_monitor", namespace=namespace or None)
         self._handlers = {
