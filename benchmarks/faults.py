@@ -98,28 +98,28 @@ def node_case(watch: Watch, lockstep: bool, victim: str, logs: Path) -> None:
         procs[victim].kill()
         procs[victim].wait()
         killed_at = time.monotonic()
-        stamp_at_kill = watch.states[-1][1]
         if victim == "gait_controller" and not lockstep:
             zero = watch.until(lambda: watch.states[-1][0] > killed_at and watch.states[-1][2] == 0.0, 10)
             meanwhile = f"zero torque after {fmt(zero)}"
-        elif victim == "gait_controller":
-            watch.spin(1.0)
-            meanwhile = "time waited" if watch.states[-1][1] - stamp_at_kill <= 5_000_000 else "time ran on!"
-        elif victim == "simulator":
-            watch.spin(1.0)
-            meanwhile = "states stopped" if watch.states[-1][0] < killed_at + 0.2 else "states went on!"
         else:
+            watch.spin(1.0)  # what was on its way has arrived (this process may lag under load)
+            count, stamp = len(watch.states), watch.states[-1][1]
             watch.spin(1.0)
-            running = watch.states[-1][0] > killed_at + 0.5 and watch.states[-1][2] > 1e-3
-            meanwhile = "control went on" if running else "control stopped!"
+            new = watch.states[count:]
+            if victim == "gait_controller":
+                meanwhile = "time waited" if all(s[1] <= stamp for s in new) else "time ran on!"
+            elif victim == "simulator":
+                meanwhile = "states stopped" if not new else "states went on!"
+            else:
+                meanwhile = "control went on" if new and new[-1][2] > 1e-3 else "control stopped!"
         restarted = time.monotonic()
         count = len(watch.states)
         procs[victim] = start(victim, lockstep, logs)
         control = watch.until(lambda: len(watch.states) > count + 100 and watch.states[-1][0] > restarted
                               and watch.states[-1][2] > 1e-3)
         odom = watch.until(lambda: bool(watch.odom) and watch.odom[-1][0] > restarted + (control or 0))
-        print(f"  {mode:<8} {victim:<15} {meanwhile:<26} restarted: control {fmt(control)}, "
-              f"odom {fmt(odom)} later")
+        print(f"  {mode:<8} {victim:<15} {meanwhile:<26} restarted: control after {fmt(control)} "
+              f"(process start included), odom {fmt(odom)} after that")
     finally:
         for process in procs.values():
             process.send_signal(signal.SIGINT)
@@ -140,12 +140,12 @@ def recorder_cases(watch: Watch, logs: Path) -> None:
         recorder = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "record", "-o", str(bag)],
                                     env=dict(os.environ), stdout=subprocess.DEVNULL,
                                     stderr=subprocess.DEVNULL)
-        watch.spin(6.0)
+        watch.until(lambda: bag.exists() and bag.stat().st_size > 300_000, 60)
         recorder.kill()
         recorder.wait()
         info = BagReader(bag).info
         states = info.topics["/joint_states"].count if "/joint_states" in info.topics else 0
-        print(f"  recorder SIGKILLed after 6 s: {info.size_bytes} B on disk, truncated {info.truncated}, "
+        print(f"  recorder SIGKILLed past 300 kB: {info.size_bytes} B on disk, truncated {info.truncated}, "
               f"{info.message_count} messages recovered ({states} joint_states), "
               f"{info.recovered_bytes} of {info.damaged_bytes} B read")
         full = logs / "full.mcap"
