@@ -92,7 +92,7 @@ def test_split_bag_holds_what_one_file_holds(tmp_path: Path) -> None:
         assert f"Messages:          {len(whole)}" in out.stdout
     out = rrrobot("simulate", "--gait", "gait1", "--cycles", "1", "-o", "bad.mcap", "--max-bag-size", "-5",
                   cwd=tmp_path)
-    assert out.returncode == 2 and "max-bag-size must be >= 0" in out.stderr
+    assert out.returncode == 2 and "max-bag-size must be 0 (no limit) or at least" in out.stderr
 
 
 def test_every_command_has_help(tmp_path: Path) -> None:

@@ -42,6 +42,9 @@ from rrrobot_msgs_py.definitions import full_definition, type_hash
 from rrrobot_msgs_py.qos import QosSpec
 
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+MIN_BAG_SIZE = 16384
+"""The smallest piece size taken: a piece's schemas and channels alone take several KB, and a
+mistyped limit must not make a file per message."""
 MESSAGE_RECORD_OVERHEAD = 31
 """Bytes of an MCAP message record besides its data (opcode, length, ids, times)."""
 
@@ -204,8 +207,9 @@ class BagWriter:
     ) -> None:
         if compression not in COMPRESSIONS:
             raise BagError(f"unknown compression {compression!r}; use one of {', '.join(COMPRESSIONS)}")
-        if not max_bag_size >= 0:
-            raise BagError(f"--max-bag-size must be >= 0 bytes, got {max_bag_size}")
+        if max_bag_size != 0 and not max_bag_size >= MIN_BAG_SIZE:
+            raise BagError(f"--max-bag-size must be 0 (no limit) or at least {MIN_BAG_SIZE} bytes, "
+                           f"got {max_bag_size}")
         if not max_bag_duration >= 0.0 or max_bag_duration == float("inf"):
             raise BagError(f"--max-bag-duration must be >= 0 s and finite, got {max_bag_duration}")
         self.compression = compression

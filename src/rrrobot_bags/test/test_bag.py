@@ -194,8 +194,9 @@ def test_split_bag_of_a_killed_recorder_is_recovered(tmp_path: Path) -> None:
 
 
 def test_bad_split_options_and_directories(tmp_path: Path) -> None:
-    with pytest.raises(BagError, match="max-bag-size"):
-        BagWriter(tmp_path / "a.mcap", max_bag_size=-1)
+    for size in (-1, 100):
+        with pytest.raises(BagError, match="max-bag-size must be 0"):
+            BagWriter(tmp_path / "a.mcap", max_bag_size=size)
     with pytest.raises(BagError, match="max-bag-duration"):
         BagWriter(tmp_path / "a.mcap", max_bag_duration=float("nan"))
     (tmp_path / "taken").mkdir()

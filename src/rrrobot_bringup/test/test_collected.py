@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 from rrrobot_bringup.launch import Collected
 
 
@@ -14,4 +16,4 @@ def test_an_open_ended_run_keeps_at_most_its_limit_of_samples() -> None:
     assert 500 <= len(data.states) <= 1000 and len(data.torques) <= 1000
     assert data.stride == 32
     kept = sorted(data.states)
-    assert kept[0] == 0 and {b - a for a, b in zip(kept, kept[1:], strict=False)} == {32 * 5_000_000}
+    assert kept[0] == 0 and {b - a for a, b in itertools.pairwise(kept)} == {32 * 5_000_000}
