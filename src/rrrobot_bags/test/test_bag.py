@@ -202,7 +202,7 @@ def test_bad_split_options_and_directories(tmp_path: Path) -> None:
     (tmp_path / "taken").mkdir()
     (tmp_path / "taken" / "other.txt").write_text("x")
     with pytest.raises(BagError, match="already exists"):
-        BagWriter(tmp_path / "taken.mcap", max_bag_size=10_000)
+        BagWriter(tmp_path / "taken.mcap", max_bag_size=100_000)
     with pytest.raises(BagError, match="holds no bag"):
         BagReader(tmp_path / "taken")
 
