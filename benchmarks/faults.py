@@ -182,8 +182,8 @@ def flood_case(watch: Watch, logs: Path) -> None:
                                       topic_qos(names.JOINT_COMMANDS))
     sim = start("simulator", False, logs)
     try:
-        watch.states.clear()
-        watch.until(lambda: len(watch.states) > 50, 60)
+        watch.until(lambda: len(watch.states) > 50 and watch.states[-1][1] < 2_000_000_000, 60)
+        watch.spin(1.0)  # states of the previous cases' simulators still on their way arrive now
         for label, rate in (("alone", 0.0), ("under a 1 kHz flood", 1000.0)):
             first, begin, sent = len(watch.states), time.monotonic(), 0
             while (now := time.monotonic()) < begin + 5.0:
@@ -201,15 +201,21 @@ def flood_case(watch: Watch, logs: Path) -> None:
 
 
 def main() -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--flood-only", action="store_true", help="only the flood case")
+    args = parser.parse_args()
     lock = claim_domain()
     logs = Path(tempfile.mkdtemp(prefix="rrrobot-faults-"))
     watch = Watch()
     print(f"faults: node logs in {logs}")
     try:
-        for lockstep in (False, True):
-            for victim in ("gait_controller", "simulator", "odometry"):
-                node_case(watch, lockstep, victim, logs)
-        recorder_cases(watch, logs)
+        if not args.flood_only:
+            for lockstep in (False, True):
+                for victim in ("gait_controller", "simulator", "odometry"):
+                    node_case(watch, lockstep, victim, logs)
+            recorder_cases(watch, logs)
         flood_case(watch, logs)
     finally:
         watch.close()
