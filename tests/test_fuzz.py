@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from rrrobot_bags import BagError, BagReader, BagWriter
 from rrrobot_bringup import cli
 from rrrobot_bringup.bag_info import format_info
+from rrrobot_bringup.config import read_params_file
 from rrrobot_gaits.controller import GaitController
 from rrrobot_gaits.gaits import GaitError, make_gait
 from rrrobot_msgs_py import conversions, names, parameters
@@ -182,7 +183,7 @@ def test_params_files_load_or_are_refused(tmp_path: Path, content: object) -> No
     path = tmp_path / "params.yaml"
     path.write_text(yaml.safe_dump(content))
     try:
-        parameters.resolve([], [path])
+        parameters.resolve([], read_params_file(path))
     except ParameterValueError as exc:
         one_line(exc)
 
@@ -193,7 +194,7 @@ def test_params_file_text_loads_or_is_refused(tmp_path: Path, text: str) -> None
     path = tmp_path / "params.yaml"
     path.write_text(f"/**:\n  ros__parameters:\n    kp: {text}\n" if len(text) % 2 else text)
     try:
-        parameters.resolve([], [path])
+        parameters.resolve([], read_params_file(path))
     except ParameterValueError as exc:
         one_line(exc)
 

@@ -43,9 +43,11 @@ def read_params_file(path: str | Path, namespace: str = "") -> list[parameters.F
         content = yaml.safe_load(Path(path).read_text())
     except OSError as exc:
         raise parameters.ParameterValueError(f"cannot read params file {path}: {exc.strerror}") from exc
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of over 4300 digits
         raise parameters.ParameterValueError(f"params file {path} is not valid YAML: "
-                                             f"{str(exc).splitlines()[0]}") from exc
+                                             f"{parameters.yaml_reason(exc)}") from exc
+    except RecursionError as exc:
+        raise parameters.ParameterValueError(f"params file {path} is nested too deeply") from exc
     if not isinstance(content, dict):
         raise parameters.ParameterValueError(f"params file {path} must map node names to ros__parameters")
     keys = list(content)
@@ -63,7 +65,11 @@ def read_params_file(path: str | Path, namespace: str = "") -> list[parameters.F
                    if _node_pattern_matches(str(key), f"{prefix}/{node}")]
         if not matched:
             continue
-        messages = parameter_dict_from_yaml_file(str(path), target_nodes=[key])
+        try:
+            messages = parameter_dict_from_yaml_file(str(path), target_nodes=[key])
+        except (yaml.YAMLError, RuntimeError, TypeError, ValueError, OverflowError) as exc:
+            raise parameters.ParameterValueError(
+                f"params file {path} [{key}]: {parameters.yaml_reason(exc)}") from exc
         values = {name: parameter_value_to_python(msg.value) for name, msg in messages.items()}
         if str(key).rstrip("/").split("/")[-1] in ("*", "**"):
             # A section for any node: each value goes to the nodes that declare it.

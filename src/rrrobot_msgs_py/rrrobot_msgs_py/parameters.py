@@ -199,7 +199,7 @@ def defaults(table: Mapping[str, ParameterSpec]) -> dict[str, Any]:
             for name, s in table.items()}
 
 
-def _yaml_reason(exc: Exception) -> str:
+def yaml_reason(exc: Exception) -> str:
     """What a YAML error says, in one line (PyYAML's own text quotes the input over several)."""
     problem, mark = getattr(exc, "problem", None), getattr(exc, "problem_mark", None)
     if problem and mark is not None:
@@ -216,7 +216,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
     except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of over 4300 digits
-        raise ParameterValueError(f"cannot parse value of {name}: {_yaml_reason(exc)}") from exc
+        raise ParameterValueError(f"cannot parse value of {name}: {yaml_reason(exc)}") from exc
     except RecursionError as exc:
         raise ParameterValueError(f"cannot parse value of {name}: nested too deeply") from exc
     return name.strip(), value
