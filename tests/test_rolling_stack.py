@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
+from rrrobot_bags import BagReader
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagReader
 from rrrobot_msgs_py.messages import ImuMsg, JointStateMsg, OdometryMsg
 
 pytestmark = pytest.mark.ros
