@@ -187,8 +187,8 @@ def test_play_loop_keeps_time_increasing(ros_env: dict[str, str], tmp_path: Path
     then 50 ms on."""
     import signal
 
+    from rrrobot_bags import BagWriter
     from rrrobot_msgs_py import conversions
-    from rrrobot_msgs_py.bag import BagWriter
     from rrrobot_msgs_py.messages import ClockMsg
     from rrrobot_msgs_py.qos import TOPIC_QOS
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from rrrobot_bags import BagError, BagMessage, BagReader
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagError, BagMessage, BagReader
 from rrrobot_msgs_py.cdr import CdrError, shift_leading_time
 from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import QosSpec

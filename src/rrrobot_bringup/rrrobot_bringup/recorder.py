@@ -18,8 +18,8 @@ from typing import Any
 
 from rclpy.node import Node
 
+from rrrobot_bags import BagError, BagWriter
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
 from rrrobot_msgs_py.ros import message_class, qos_profile
 
@@ -80,7 +80,8 @@ class Recorder:
     Stack topics are subscribed at once with the stack's QoS; any other topic is subscribed
     when it appears in the graph (:meth:`discover`), with its publishers' QoS and the
     definition of its type from the ament share directories. ``on_message(topic, data)``
-    sees every message after it is written. With ``end_ns``, messages whose log time is later
+    sees every message after it is written. A write error ends recording and is kept in
+    :attr:`failure`. With ``end_ns``, messages whose log time is later
     are not written: a run of duration D holds exactly the samples of [0, D] on every topic,
     however long the stack takes to stop.
     """
@@ -97,6 +98,9 @@ class Recorder:
         self.resends: dict[str, int] = {}
         self.matched: dict[str, int] = {}
         """Publishers each subscription is matched with now (not only discovered)."""
+        self.failure: BagError | None = None
+        """The write error that ended recording (a callback must not raise it: rclpy would
+        log a traceback), for the spinning loop to raise."""
         self._last: dict[str, bytes] = {}
         self._announce = announce
         self.bag = bag
@@ -151,8 +155,12 @@ class Recorder:
         log_time = log_time_ns(type_name, data, self._now)
         if type_name in _STAMP_FIRST and self._last.get(topic) == data:
             self.resends[topic] = self.resends.get(topic, 0) + 1
-        elif self.end_ns is None or log_time <= self.end_ns:
-            self.bag.write(topic, log_time, data)
+        elif self.failure is None and (self.end_ns is None or log_time <= self.end_ns):
+            try:
+                self.bag.write(topic, log_time, data)
+            except BagError as exc:  # disk full: the caller stops and says so, once
+                self.failure = exc
+                return
             self.received[topic] += 1
             if type_name in _STAMP_FIRST:
                 self._last[topic] = data
@@ -181,10 +189,10 @@ def drain(executor: Any, recorder: Recorder) -> None:
             seen, quiet_since = now_seen, time.monotonic()
 
 
-def record(output: str, topics: list[str], *, namespace: str = "", compression: str = "zstd",
-           run_metadata: dict[str, str] | None = None, duration: float | None = None,
+def record(bag: BagWriter, topics: list[str], *, namespace: str = "", duration: float | None = None,
            echo: Callable[[str], None] = print) -> dict[str, int]:
-    """Record until SIGINT/SIGTERM (or ``duration`` sim seconds); returns messages per topic."""
+    """Record into ``bag`` until SIGINT/SIGTERM (or ``duration`` sim seconds); returns
+    messages per topic. The caller closes the bag."""
     import time
 
     import rclpy
@@ -199,24 +207,25 @@ def record(output: str, topics: list[str], *, namespace: str = "", compression: 
     executor = make_executor()
     executor.add_node(node)
     try:
-        with BagWriter(output, compression=compression, run_metadata=run_metadata) as bag:
-            end_ns = None if duration is None else round(duration * 1e9)
-            recorder = Recorder(node, bag, topics or list(STACK_TOPICS), namespace, end_ns=end_ns)
-            echo(f"rrrobot record: writing {output}; Ctrl-C to stop")
-            last_flush = last_discover = time.monotonic()
-            while not stop.requested and rclpy.ok():
-                executor.spin_once(timeout_sec=0.05)
-                now = time.monotonic()
-                if now - last_flush >= FLUSH_PERIOD:
-                    bag.flush()
-                    last_flush = now
-                if now - last_discover >= 0.5:
-                    recorder.discover()
-                    last_discover = now
-                if end_ns is not None and recorder.sim_now_ns >= end_ns:
-                    break
-            drain(executor, recorder)
-            return dict(recorder.received)
+        end_ns = None if duration is None else round(duration * 1e9)
+        recorder = Recorder(node, bag, topics or list(STACK_TOPICS), namespace, end_ns=end_ns)
+        echo(f"rrrobot record: writing {bag.path}; Ctrl-C to stop")
+        last_flush = last_discover = time.monotonic()
+        while not stop.requested and rclpy.ok():
+            executor.spin_once(timeout_sec=0.05)
+            if recorder.failure is not None:
+                raise recorder.failure
+            now = time.monotonic()
+            if now - last_flush >= FLUSH_PERIOD:
+                bag.flush()
+                last_flush = now
+            if now - last_discover >= 0.5:
+                recorder.discover()
+                last_discover = now
+            if end_ns is not None and recorder.sim_now_ns >= end_ns:
+                break
+        drain(executor, recorder)
+        return dict(recorder.received)
     finally:
         executor.shutdown()
         node.destroy_node()
