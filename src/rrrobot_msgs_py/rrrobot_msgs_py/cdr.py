@@ -46,6 +46,12 @@ class CdrWriter:
         self._align(8)
         self._buffer.extend(_F64.pack(value))
 
+    def float32_array(self, values: Sequence[float]) -> None:
+        """A fixed-size array (no count)."""
+        if values:
+            self._align(4)
+            self._buffer.extend(struct.pack(f"<{len(values)}f", *values))
+
     def float64_array(self, values: Sequence[float]) -> None:
         """A fixed-size array (no count)."""
         if values:
@@ -106,6 +112,14 @@ class CdrReader:
 
     def float64(self) -> float:
         return float(_F64.unpack(self._take(8, 8))[0])
+
+    def float32_array(self, count: int) -> tuple[float, ...]:
+        if count == 0:
+            return ()
+        return struct.unpack(f"<{count}f", self._take(4 * count, 4))
+
+    def uint8_sequence(self) -> bytes:
+        return bytes(self._take(self.uint32(), 1))
 
     def float64_array(self, count: int) -> tuple[float, ...]:
         if count == 0:

@@ -229,9 +229,161 @@ class DiagnosticArrayMsg:
         return cls(stamp, tuple(statuses), frame)
 
 
+Vector3 = tuple[float, float, float]
+Quaternion = tuple[float, float, float, float]
+ColorRGBA = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class PoseStampedMsg:
+    """geometry_msgs/msg/PoseStamped: position (m) and orientation (x, y, z, w) in ``frame_id``."""
+
+    TYPE: ClassVar[str] = "geometry_msgs/msg/PoseStamped"
+    stamp_ns: int
+    frame_id: str
+    position: Vector3
+    orientation: Quaternion
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.float64_array(self.position)
+        w.float64_array(self.orientation)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> PoseStampedMsg:
+        r = CdrReader(data)
+        stamp, frame = r.time(), r.string()
+        x, y, z = r.float64_array(3)
+        qx, qy, qz, qw = r.float64_array(4)
+        return cls(stamp, frame, (x, y, z), (qx, qy, qz, qw))
+
+
+@dataclass(frozen=True)
+class MarkerMsg:
+    """visualization_msgs/msg/Marker, the fields RViz and Foxglove draw primitives from.
+
+    Textures, UV coordinates and mesh files are written empty; decoding checks and skips them.
+    ``points`` are in the marker's frame after ``pose`` (m); ``color`` is RGBA in 0..1.
+    """
+
+    ARROW: ClassVar[int] = 0
+    SPHERE: ClassVar[int] = 2
+    CYLINDER: ClassVar[int] = 3
+    LINE_STRIP: ClassVar[int] = 4
+    LINE_LIST: ClassVar[int] = 5
+    TEXT_VIEW_FACING: ClassVar[int] = 9
+    ADD: ClassVar[int] = 0
+    DELETEALL: ClassVar[int] = 3
+    stamp_ns: int
+    frame_id: str
+    ns: str
+    id: int
+    type: int
+    action: int = 0
+    position: Vector3 = (0.0, 0.0, 0.0)
+    orientation: Quaternion = (0.0, 0.0, 0.0, 1.0)
+    scale: Vector3 = (1.0, 1.0, 1.0)
+    color: ColorRGBA = (1.0, 1.0, 1.0, 1.0)
+    lifetime_ns: int = 0
+    frame_locked: bool = False
+    points: tuple[Vector3, ...] = ()
+    colors: tuple[ColorRGBA, ...] = ()
+    text: str = ""
+
+    def write(self, w: CdrWriter) -> None:
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.string(self.ns)
+        w.int32(self.id)
+        w.int32(self.type)
+        w.int32(self.action)
+        w.float64_array(self.position)
+        w.float64_array(self.orientation)
+        w.float64_array(self.scale)
+        w.float32_array(self.color)
+        w.time(self.lifetime_ns)
+        w.uint8(int(self.frame_locked))
+        w.uint32(len(self.points))
+        for point in self.points:
+            w.float64_array(point)
+        w.uint32(len(self.colors))
+        for color in self.colors:
+            w.float32_array(color)
+        w.string("")  # texture_resource
+        w.time(0)  # texture: sensor_msgs/CompressedImage header, format, data
+        w.string("")
+        w.string("")
+        w.uint32(0)
+        w.uint32(0)  # uv_coordinates
+        w.string(self.text)
+        w.string("")  # mesh_resource
+        w.string("")  # mesh_file: filename, data
+        w.uint32(0)
+        w.uint8(0)  # mesh_use_embedded_materials
+
+    @classmethod
+    def read(cls, r: CdrReader) -> MarkerMsg:
+        stamp, frame, ns = r.time(), r.string(), r.string()
+        marker_id, marker_type, action = r.int32(), r.int32(), r.int32()
+        x, y, z = r.float64_array(3)
+        qx, qy, qz, qw = r.float64_array(4)
+        sx, sy, sz = r.float64_array(3)
+        cr, cg, cb, ca = r.float32_array(4)
+        lifetime = r.time()
+        frame_locked = bool(r.uint8())
+        points = tuple(_vector3(r.float64_array(3)) for _ in range(r.uint32()))
+        colors = tuple(_rgba(r.float32_array(4)) for _ in range(r.uint32()))
+        r.string()  # texture_resource
+        r.time()
+        r.string()
+        r.string()
+        r.uint8_sequence()
+        for _ in range(r.uint32()):  # uv_coordinates
+            r.float32_array(2)
+        text = r.string()
+        r.string()  # mesh_resource
+        r.string()
+        r.uint8_sequence()
+        r.uint8()
+        return cls(stamp, frame, ns, marker_id, marker_type, action, (x, y, z), (qx, qy, qz, qw),
+                   (sx, sy, sz), (cr, cg, cb, ca), lifetime, frame_locked, points, colors, text)
+
+
+def _vector3(values: tuple[float, ...]) -> Vector3:
+    return (values[0], values[1], values[2])
+
+
+def _rgba(values: tuple[float, ...]) -> ColorRGBA:
+    return (values[0], values[1], values[2], values[3])
+
+
+@dataclass(frozen=True)
+class MarkerArrayMsg:
+    """visualization_msgs/msg/MarkerArray."""
+
+    TYPE: ClassVar[str] = "visualization_msgs/msg/MarkerArray"
+    markers: tuple[MarkerMsg, ...]
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.uint32(len(self.markers))
+        for marker in self.markers:
+            marker.write(w)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> MarkerArrayMsg:
+        r = CdrReader(data)
+        return cls(tuple(MarkerMsg.read(r) for _ in range(r.uint32())))
+
+
 MESSAGE_CLASSES: dict[str, type] = {
     cls.TYPE: cls
-    for cls in (JointStateMsg, ImuMsg, OdometryMsg, ClockMsg, StringMsg, DiagnosticArrayMsg)
+    for cls in (JointStateMsg, ImuMsg, OdometryMsg, ClockMsg, StringMsg, DiagnosticArrayMsg,
+                PoseStampedMsg, MarkerArrayMsg)
 }
 """Message type name -> dataclass with ``decode``."""
 

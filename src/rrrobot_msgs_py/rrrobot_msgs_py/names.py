@@ -16,6 +16,8 @@ LEG_TARGETS = "leg_targets"
 GAIT_REFERENCE = "gait_reference"
 ODOM = "odom"
 GROUND_TRUTH = "ground_truth"
+ROBOT_MARKERS = "robot_markers"
+GOAL_POSE = "goal_pose"
 
 LEG_JOINTS = ("leg1_joint", "leg2_joint")
 BODY_JOINTS = {"yaw": ("body_yaw_joint",), "roll_yaw": ("body_roll_joint", "body_yaw_joint"),
@@ -44,6 +46,8 @@ TOPIC_TYPES = {
     GAIT_REFERENCE: "sensor_msgs/msg/JointState",
     ODOM: "nav_msgs/msg/Odometry",
     GROUND_TRUTH: "nav_msgs/msg/Odometry",
+    ROBOT_MARKERS: "visualization_msgs/msg/MarkerArray",
+    GOAL_POSE: "geometry_msgs/msg/PoseStamped",
 }
 """Every topic of the stack and its message type."""
 

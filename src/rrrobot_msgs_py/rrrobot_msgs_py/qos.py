@@ -73,4 +73,12 @@ TOPIC_QOS = {
     names.GAIT_REFERENCE: STATE,
     names.ODOM: STATE,
     names.GROUND_TRUTH: STATE,
+    # Decimated pictures of the state: the newest few matter, and their writer never waits.
+    names.ROBOT_MARKERS: QosSpec(depth=10),
+    names.GOAL_POSE: QosSpec(depth=10),
 }
+
+VIEWER = QosSpec(reliability="best_effort", depth=10)
+"""How viewers (the marker node, the Foxglove bridge) read the stack's streams: a best-effort
+reader matches the reliable writers but is never waited for, so however slow a viewer is, the
+lockstep loop does not slow down for it; it only sees fewer samples."""

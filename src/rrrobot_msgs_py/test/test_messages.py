@@ -19,7 +19,10 @@ from rrrobot_msgs_py.messages import (
     DiagnosticStatusMsg,
     ImuMsg,
     JointStateMsg,
+    MarkerArrayMsg,
+    MarkerMsg,
     OdometryMsg,
+    PoseStampedMsg,
     StringMsg,
     decode,
 )
@@ -42,6 +45,16 @@ SAMPLES = [
     StringMsg("gait3"),
     DiagnosticArrayMsg(9, (DiagnosticStatusMsg(1, "simulator: command", "rejected NaN", "rrrobot",
                                                (("joint", "leg1_joint"),)),)),
+    PoseStampedMsg(11, "odom", (1.0, -2.0, 0.0), (0.0, 0.0, 0.6, 0.8)),
+    MarkerArrayMsg((
+        MarkerMsg(0, "", "", 0, MarkerMsg.SPHERE, MarkerMsg.DELETEALL),
+        MarkerMsg(12_000_000_001, "odom", "robot/legs", 3, MarkerMsg.ARROW, MarkerMsg.ADD,
+                  (0.1, 0.2, 0.3), (0.0, 0.6, 0.0, 0.8), (0.1, 0.01, 0.02), (1.0, 0.5, 0.25, 0.75),
+                  250_000_000, True, text="leg 1"),
+        MarkerMsg(7, "odom", "path", 9, MarkerMsg.LINE_STRIP,
+                  points=((0.0, 0.0, 0.0), (1.5, -0.5, 0.125)),
+                  colors=((0.0, 1.0, 0.0, 1.0), (0.5, 0.5, 0.5, 0.5))),
+    )),
 ]
 
 
