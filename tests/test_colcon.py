@@ -18,7 +18,7 @@ EXECUTABLES = {
     "rrrobot_sim": {"simulator": "[simulator]"},
     "rrrobot_gaits": {"gait_controller": "[gait_controller]", "teleop_keyboard": "needs a terminal"},
     "rrrobot_estimator": {"odometry": "[odometry]"},
-    "rrrobot_bringup": {"rrrobot": "usage: rrrobot"},
+    "rrrobot_bringup": {"rrrobot": "usage: rrrobot", "robot_markers": "[robot_markers]"},
 }
 
 
@@ -41,7 +41,7 @@ def test_colcon_build_and_run(tmp_path: Path, ros_env: dict[str, str]) -> None:
         for name, expected in executables.items():
             exe = install / package / "lib" / package / name
             assert exe.is_file(), f"{exe} missing"
-            is_node = name in ("simulator", "gait_controller", "odometry")
+            is_node = name in ("simulator", "gait_controller", "odometry", "robot_markers")
             script = f"source install/setup.bash && exec {exe}" + (" --help" if name == "rrrobot" else "")
             process = subprocess.Popen(["bash", "-c", script], cwd=workspace, env=ros_env,
                                        stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,

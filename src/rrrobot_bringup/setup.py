@@ -20,6 +20,7 @@ setup(
     entry_points={
         'console_scripts': [
             'rrrobot = rrrobot_bringup.cli:main',
+            'robot_markers = rrrobot_bringup.marker_node:main',
         ],
     },
 )

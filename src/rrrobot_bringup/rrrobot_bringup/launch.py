@@ -31,6 +31,7 @@ from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.conversions import legs_of
+from rrrobot_msgs_py.parameters import ROBOT_MARKERS
 from rrrobot_msgs_py.messages import (
     DiagnosticArrayMsg,
     DiagnosticStatusMsg,
@@ -47,6 +48,7 @@ NODES = {
     "simulator": "rrrobot_sim.simulator_node",
     "gait_controller": "rrrobot_gaits.gait_node",
     "odometry": "rrrobot_estimator.odometry_node",
+    "robot_markers": "rrrobot_bringup.marker_node",
 }
 NANOSECONDS = 1_000_000_000
 SHUTDOWN_GRACE = 5.0
@@ -59,6 +61,8 @@ def node_parameters(config: RunConfig, realtime: bool) -> dict[str, dict[str, An
     sim["lockstep"] = not realtime
     sim["start_paused"] = True  # the launcher starts time once every subscriber is connected
     sim["initial_leg_angles"] = list(config.initial_legs())
+    # The markers draw the robot with the simulator's own dimensions.
+    values["robot_markers"] = {name: sim[name] for name in ROBOT_MARKERS if name in sim}
     return values
 
 
@@ -284,7 +288,7 @@ def launch(
         stop = StopRequest()
         previous = (signal.signal(signal.SIGINT, stop), signal.signal(signal.SIGTERM, stop))
         try:
-            for node in ("odometry", "gait_controller", "simulator"):
+            for node in ("odometry", "gait_controller", "robot_markers", "simulator"):
                 log = (logs / f"{node}.log").open("wb")
                 # Own sessions keep a terminal's Ctrl-C from reaching the nodes before the
                 # launcher stops them in order; PARENT_ENV makes each die with the launcher.
@@ -345,9 +349,10 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recor
                           r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 2 + int(recording),
                           r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
-                         r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1}
-    if ground_truth:  # the simulator's, and the monitor's subscription
-        needed_subscribers[r(names.GROUND_TRUTH)] = 1
+                         r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1,
+                         r(names.ROBOT_MARKERS): 1}
+    if ground_truth:  # the simulator's; the monitor's and the marker node's subscriptions
+        needed_subscribers[r(names.GROUND_TRUTH)] = 2
         needed_publishers[r(names.GROUND_TRUTH)] = 1
     deadline = time.monotonic() + CONNECT_TIMEOUT
     while not stop.requested:

@@ -24,7 +24,8 @@ from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
 from rrrobot_msgs_py.ros import message_class, qos_profile
 
 STACK_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS, names.GAIT,
-                names.LEG_TARGETS, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS)
+                names.LEG_TARGETS, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS,
+                names.ROBOT_MARKERS)
 """What ``rrrobot launch --record`` and ``rrrobot record`` take by default."""
 
 

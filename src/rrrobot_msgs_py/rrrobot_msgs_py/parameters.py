@@ -244,3 +244,15 @@ def resolve(
         node, _, short = name.rpartition(".")
         assign(node or None, short, value, f"-p {name}")
     return values
+
+
+ROBOT_MARKERS = _table(
+    ParameterSpec("marker_rate", 30.0, "Marker frames per second of sim time (decimation)", "Hz",
+                  0.1, 1000.0, read_only=True),
+    SIMULATOR["leg_length"],
+    SIMULATOR["hip_offset"],
+    ParameterSpec("hull_radius", 0.0, "Hull radius R drawn; 0: the hip offset b (DESIGN.md)", "m",
+                  0.0, 10.0, read_only=True),
+)
+"""The ``robot_markers`` node: started with the simulator's params file, it draws the robot
+with the simulator's dimensions."""

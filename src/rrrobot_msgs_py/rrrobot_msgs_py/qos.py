@@ -73,12 +73,14 @@ TOPIC_QOS = {
     names.GAIT_REFERENCE: STATE,
     names.ODOM: STATE,
     names.GROUND_TRUTH: STATE,
-    # Decimated pictures of the state: the newest few matter, and their writer never waits.
-    names.ROBOT_MARKERS: QosSpec(depth=10),
+    # Like every non-blocking writer: a recorder a few hundred milliseconds behind (measured
+    # with depth 10) still gets every frame, and the marker node never waits for it.
+    names.ROBOT_MARKERS: QosSpec(depth=NON_BLOCKING_DEPTH),
     names.GOAL_POSE: QosSpec(depth=10),
 }
 
-VIEWER = QosSpec(reliability="best_effort", depth=10)
+VIEWER = QosSpec(reliability="best_effort", depth=NON_BLOCKING_DEPTH)
 """How viewers (the marker node, the Foxglove bridge) read the stack's streams: a best-effort
 reader matches the reliable writers but is never waited for, so however slow a viewer is, the
-lockstep loop does not slow down for it; it only sees fewer samples."""
+lockstep loop does not slow down for it. The deep history absorbs the viewer's scheduling
+hiccups (with depth 10 the marker node lost runs of joint states on the shared machine)."""
