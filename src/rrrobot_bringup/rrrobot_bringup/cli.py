@@ -233,6 +233,19 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 1 if reader.info.truncated and args.strict else 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.view import serve_bag, serve_live
+
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port must be 0..65535, got {args.port}")
+    namespace = f"/{args.namespace.strip('/')}" if args.namespace.strip("/") else ""
+    if args.bag:
+        serve_bag(args.bag, host=args.host, port=args.port, autoplay=args.play)
+    else:
+        serve_live(host=args.host, port=args.port, namespace=namespace)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rrrobot", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -311,6 +324,17 @@ def build_parser() -> argparse.ArgumentParser:
     fig.add_argument("--quiet", "-q", action="store_true")
     fig.set_defaults(func=cmd_figures)
 
+    view = sub.add_parser("view", help="serve the live stack or a bag to the Foxglove app",
+                          description="A Foxglove WebSocket server (ros2msg schemas, CDR): the live "
+                                      "stack, or BAG with play, pause and seek. Open it in the "
+                                      "Foxglove app with the layout it prints.")
+    view.add_argument("bag", nargs="?", help="MCAP file to serve (default: bridge the live stack)")
+    view.add_argument("--host", default="127.0.0.1", help="address to bind (127.0.0.1; 0.0.0.0 for all)")
+    view.add_argument("--port", type=int, default=8765, help="port (8765; 0 picks a free one)")
+    view.add_argument("--namespace", default="", help="namespace of the stack to bridge (live)")
+    view.add_argument("--play", action="store_true", help="start playing the bag at once")
+    view.set_defaults(func=cmd_view)
+
     info = sub.add_parser("info", help="summarize a bag, like ros2 bag info")
     info.add_argument("bag", help="MCAP file")
     info.add_argument("--verbose", "-v", action="store_true", help="also list all run parameters")
@@ -342,13 +366,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _is_user_error(exc: Exception) -> bool:
     from rrrobot_bringup.launch import LaunchError
+    from rrrobot_bringup.view import ViewError
     from rrrobot_gaits.gaits import GaitError
     from rrrobot_msgs_py.bag import BagError
     from rrrobot_msgs_py.parameters import ParameterValueError
     from rrrobot_sim.parameters import ParameterError
 
     return isinstance(exc, UsageError | GaitError | BagError | ParameterValueError | ParameterError
-                      | LaunchError | OSError)
+                      | LaunchError | ViewError | OSError)
 
 
 if __name__ == "__main__":

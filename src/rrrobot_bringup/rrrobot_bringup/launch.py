@@ -31,13 +31,13 @@ from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagWriter
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.conversions import legs_of
-from rrrobot_msgs_py.parameters import ROBOT_MARKERS
 from rrrobot_msgs_py.messages import (
     DiagnosticArrayMsg,
     DiagnosticStatusMsg,
     JointStateMsg,
     OdometryMsg,
 )
+from rrrobot_msgs_py.parameters import ROBOT_MARKERS
 
 
 class LaunchError(RuntimeError):

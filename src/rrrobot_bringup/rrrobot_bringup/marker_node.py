@@ -51,7 +51,8 @@ class MarkerNode(Node):
                                f"of sim time (b {geometry.hip_offset:g} m, l {geometry.leg_length:g} m, "
                                f"R {geometry.hull_radius:g} m)")
 
-    def _guarded(self, topic: str, handler: Callable[[bytes], MarkerArrayMsg | None]) -> Callable[[bytes], None]:
+    def _guarded(self, topic: str,
+                 handler: Callable[[bytes], MarkerArrayMsg | None]) -> Callable[[bytes], None]:
         """Bytes that do not decode are a diagnostic, never a crash."""
         def callback(data: bytes) -> None:
             try:

@@ -1,0 +1,156 @@
+"""``rrrobot view`` seen from a WebSocket client that speaks to it as the Foxglove app does."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rrrobot_bringup.view import LAYOUT
+from rrrobot_msgs_py import names
+from rrrobot_msgs_py.bag import BagReader
+from rrrobot_msgs_py.definitions import full_definition
+from rrrobot_msgs_py.messages import JointStateMsg, MarkerArrayMsg, StringMsg
+from rrrobot_msgs_py.ros import msg_type, topic_qos
+
+from .conftest import Client, Processes
+from .foxglove_client import PAUSE, PLAY, foxglove_client, view_server
+
+ROOT = Path(__file__).resolve().parents[1]
+BAG = ROOT / "bags" / "gait1_roll_yaw.mcap"
+NS = 1_000_000_000
+
+
+def quaternion_roll_yaw(q: tuple[float, float, float, float]) -> tuple[float, float]:
+    x, y, z, w = q
+    return (float(np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))),
+            float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))))
+
+
+def hull_matches_state(frame: MarkerArrayMsg, state: JointStateMsg) -> None:
+    hull = next(m for m in frame.markers if m.ns.endswith("hull"))
+    position = state.by_name("position")
+    assert hull.stamp_ns == state.stamp_ns
+    roll, yaw = quaternion_roll_yaw(hull.orientation)
+    assert roll == pytest.approx(position["body_roll_joint"], abs=1e-9)
+    assert yaw == pytest.approx(position["body_yaw_joint"], abs=1e-9)
+
+
+def test_bag_is_served_with_ros2_schemas_and_playback_control() -> None:
+    reader = BagReader(BAG)
+    states = [m for m in reader.messages(["/joint_states"])]
+    with view_server([str(BAG)], dict(os.environ)) as (_, port), foxglove_client(port) as client:
+        info = client.server_info
+        assert {"playbackControl", "time"} <= set(info["capabilities"])
+        assert info["dataEndTime"] == {"sec": 4, "nsec": 500_000_000}
+        for topic, topic_info in reader.info.topics.items():
+            channel = client.channels[topic]
+            assert (channel["encoding"], channel["schemaEncoding"]) == ("cdr", "ros2msg")
+            assert channel["schemaName"] == topic_info.type_name
+            assert channel["schema"] == full_definition(topic_info.type_name)
+        # The golden bag has no markers: the viewer draws them from the joint states.
+        assert client.channels["/robot_markers"]["schemaName"] == "visualization_msgs/msg/MarkerArray"
+        client.subscribe("/joint_states", "/robot_markers")
+
+        # Paused at 2 s: the newest state up to then, byte for byte, and the robot drawn in it.
+        seek = 2 * NS + 2_500_000
+        client.playback_control(PAUSE, seek_ns=seek, request_id="seek")
+        newest = max((m for m in states if m.log_time_ns <= seek), key=lambda m: m.log_time_ns)
+        client.pump_until(lambda: any(m.data == newest.data for m in client.on("/joint_states")))
+        received = next(m for m in client.on("/joint_states") if m.data == newest.data)
+        assert received.log_time_ns == newest.log_time_ns
+        frame = MarkerArrayMsg.decode(client.pump_until(lambda: client.on("/robot_markers"))[-1].data)
+        hull_matches_state(frame, JointStateMsg.decode(newest.data))
+        assert client.pump_until(lambda: client.playback_states)
+
+        # Playing at 4x from there: the bag's states in order, and the time moving with them.
+        client.messages.clear()
+        client.playback_control(PLAY, speed=4.0, request_id="play")
+        client.pump_until(lambda: len(client.on("/joint_states")) >= 100)
+        got = [m.data for m in client.on("/joint_states")]
+        start = next(i for i, m in enumerate(states) if m.data == got[0])
+        assert got == [m.data for m in states[start:start + len(got)]]
+        assert states[start].log_time_ns >= seek - 5_000_000
+        client.pump_until(lambda: client.times and client.times[-1] > seek)
+        by_stamp = {JointStateMsg.decode(m.data).stamp_ns: JointStateMsg.decode(m.data) for m in states}
+        for marker_msg in client.pump_until(lambda: client.on("/robot_markers")[-3:]):
+            frame = MarkerArrayMsg.decode(marker_msg.data)
+            hull_matches_state(frame, by_stamp[frame.markers[0].stamp_ns])
+
+
+def test_layout_shows_the_stack() -> None:
+    layout = json.loads(LAYOUT.read_text())
+    text = json.dumps(layout)
+    for needed in ("/robot_markers", "/gait", "/goal_pose", "/joint_states.position[0]",
+                   "/gait_reference.position[0]", "/joint_commands.effort[0]", "@rpy",
+                   "/ground_truth.pose.pose.position.x", "/odom.pose.pose.position.x"):
+        assert needed in text, needed
+
+
+def test_bad_bag_and_address_are_one_line_errors(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    not_a_bag = tmp_path / "x.mcap"
+    not_a_bag.write_text("hello")
+    for args in ([str(not_a_bag)], [str(BAG), "--port", "70000"], [str(tmp_path / "missing.mcap")]):
+        out = subprocess.run([sys.executable, "-m", "rrrobot_bringup.cli", "view", *args],
+                             capture_output=True, text=True, timeout=60, check=False)
+        assert out.returncode == 2, out
+        assert out.stderr.count("\n") == 1 and "rrrobot view: error:" in out.stderr
+        assert "Traceback" not in out.stderr
+
+
+SIM = "rrrobot_sim.simulator_node"
+MARKERS = "rrrobot_bringup.marker_node"
+
+
+@pytest.mark.ros
+def test_live_stack_markers_and_gait_selector(processes: Processes, client: Client,
+                                              ros_env: dict[str, str]) -> None:
+    """The simulator rocking in realtime under a constant command, the marker node drawing it,
+    the viewer bridging both; a client publishes a gait choice that reaches DDS."""
+    processes.start("simulator", SIM, "-p", "lockstep:=false", "-p", "initial_leg_angles:=[0.5, -0.5]")
+    processes.start("robot_markers", MARKERS)
+    gaits: list[str] = []
+    client.node.create_subscription(msg_type(names.GAIT), names.GAIT,
+                                    lambda raw: gaits.append(StringMsg.decode(raw).data),
+                                    topic_qos(names.GAIT), raw=True)
+    commands = client.node.create_publisher(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
+                                            topic_qos(names.JOINT_COMMANDS))
+    with view_server([], ros_env) as (_, port), foxglove_client(port) as fox:
+        assert {"clientPublish", "time"} <= set(fox.server_info["capabilities"])
+        assert "cdr" in fox.server_info["supportedEncodings"]
+        for topic, type_name in names.TOPIC_TYPES.items():
+            channel = fox.channels[names.resolve(topic)]
+            assert channel["schemaName"] == type_name and channel["encoding"] == "cdr"
+        fox.subscribe("/joint_states", "/robot_markers")
+
+        def push() -> bool:
+            commands.publish(JointStateMsg(0, names.LEG_JOINTS, effort=(0.05, -0.05)).encode())
+            client.spin_for(0.05)
+            return False
+
+        fox.pump_until(lambda: push() or len(fox.on("/robot_markers")) >= 3)
+        states = {JointStateMsg.decode(m.data).stamp_ns: JointStateMsg.decode(m.data)
+                  for m in fox.on("/joint_states")}
+        matched = 0
+        for marker_msg in fox.on("/robot_markers"):
+            frame = MarkerArrayMsg.decode(marker_msg.data)
+            state = states.get(frame.markers[0].stamp_ns)
+            if state is not None:
+                hull_matches_state(frame, state)
+                matched += 1
+        assert matched >= 1
+
+        fox.advertise(7, "/joint_commands", "sensor_msgs/msg/JointState")
+        fox.pump_until(lambda: any("/joint_commands" in s["message"] for s in fox.statuses))
+        fox.advertise(8, "/gait", "std_msgs/msg/String")
+        fox.publish(8, b"\x00\x01\x00")  # not a String: refused with a status
+        fox.pump_until(lambda: any("dropped" in s["message"] for s in fox.statuses))
+        fox.publish(8, StringMsg("gait2").encode())
+        client.spin_until(lambda: "gait2" in gaits)
+    assert gaits == ["gait2"]
