@@ -74,7 +74,7 @@ def test_info_reports_topics_and_parameters(tmp_path: Path) -> None:
 
 
 def test_every_command_has_help(tmp_path: Path) -> None:
-    for command in ("simulate", "launch", "record", "play", "info", "teleop", "figures"):
+    for command in ("simulate", "launch", "record", "play", "info", "teleop", "figures", "view"):
         out = rrrobot(command, "--help", cwd=tmp_path)
         assert out.returncode == 0 and "usage:" in out.stdout
 

@@ -129,6 +129,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
     print(f"rrrobot launch: {config.gait['gait']} on {config.simulator['model']}, {mode}"
           + (f", {args.duration:g} s of sim time" if args.duration else ", Ctrl-C to stop"), flush=True)
     log_dir = Path(args.log_dir) if args.log_dir else None
+    if args.view is not None:
+        if not 1 <= args.view <= 65535:
+            raise UsageError(f"--view takes a port 1..65535, got {args.view}")
+        print(f"  view                     ws://127.0.0.1:{args.view} (layout {_layout_path()})",
+              flush=True)
     if args.record:
         from rrrobot_msgs_py.bag import BagWriter
 
@@ -136,10 +141,11 @@ def cmd_launch(args: argparse.Namespace) -> int:
         with BagWriter(args.record, compression=args.compression,
                        run_metadata=_run_metadata(config, "launch")) as bag:
             outcome = launch(config, duration=args.duration, realtime=args.realtime,
-                             namespace=namespace, progress=bar.update, log_dir=log_dir, bag=bag)
+                             namespace=namespace, progress=bar.update, log_dir=log_dir, bag=bag,
+                             view_port=args.view)
     else:
         outcome = launch(config, duration=args.duration, realtime=args.realtime, namespace=namespace,
-                         progress=bar.update, log_dir=log_dir)
+                         progress=bar.update, log_dir=log_dir, view_port=args.view)
     bar.close()
     print(f"stopped: {outcome.reason}")
     if outcome.result is None:
@@ -164,6 +170,12 @@ def cmd_launch(args: argparse.Namespace) -> int:
         print(f"nodes that failed: {failed or outcome.reason}", file=sys.stderr)
         return 1
     return 0
+
+
+def _layout_path() -> Path:
+    from rrrobot_bringup.view import LAYOUT
+
+    return LAYOUT
 
 
 def cmd_record(args: argparse.Namespace) -> int:
@@ -283,6 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
     lau.add_argument("--record", metavar="MCAP", help="record every topic of the stack to this bag")
     lau.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
+    lau.add_argument("--view", type=int, nargs="?", const=8765, metavar="PORT",
+                     help="also serve the stack to the Foxglove app on ws://127.0.0.1:PORT (8765); "
+                          "with --realtime to watch it at the pace of the wall clock")
     lau.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     lau.set_defaults(func=cmd_launch)
 

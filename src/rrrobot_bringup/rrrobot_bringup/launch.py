@@ -82,6 +82,11 @@ def node_command(node: str, params_file: Path, namespace: str) -> list[str]:
     return command
 
 
+def view_command(port: int, namespace: str) -> list[str]:
+    command = [sys.executable, "-m", "rrrobot_bringup.cli", "view", "--port", str(port)]
+    return command + (["--namespace", namespace] if namespace else [])
+
+
 SAMPLE_LIMIT = 200_000
 """Stamps the monitor keeps per stream (17 min at 200 Hz); past it, every other one is
 dropped and fewer are kept, so a run left going until Ctrl-C holds bounded memory. The
@@ -266,8 +271,10 @@ def launch(
     progress: Callable[[float, float], None] | None = None,
     log_dir: Path | None = None,
     bag: BagWriter | None = None,
+    view_port: int | None = None,
 ) -> LaunchOutcome:
-    """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary."""
+    """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary;
+    with ``view_port``, also ``rrrobot view`` on that port."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -294,6 +301,11 @@ def launch(
                 # launcher stops them in order; PARENT_ENV makes each die with the launcher.
                 processes[node] = subprocess.Popen(
                     node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
+                    env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
+            if view_port is not None:
+                log = (logs / "view.log").open("wb")
+                processes["view"] = subprocess.Popen(
+                    view_command(view_port, namespace), stdout=log, stderr=subprocess.STDOUT,
                     env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
             _start_when_connected(monitor, executor, namespace, bag is not None, processes, stop,
                                   ground_truth=config.simulator["model"] == "rolling")
