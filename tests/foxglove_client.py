@@ -137,6 +137,22 @@ def view_server(args: list[str], env: dict[str, str]) -> Iterator[tuple[subproce
                 process.wait()
 
 
+def wait_for_server(port: int, alive: Callable[[], bool], timeout: float = 30.0) -> None:
+    """Until something accepts connections on ``port`` (while ``alive()``: the process that
+    should serve it has not died)."""
+    import socket
+
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+            return
+        except OSError:
+            if not alive() or time.monotonic() > deadline:
+                raise AssertionError(f"nothing came to serve port {port}") from None
+            time.sleep(0.1)
+
+
 @contextmanager
 def foxglove_client(port: int) -> Iterator[FoxgloveClient]:
     with connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL],  # type: ignore[list-item]

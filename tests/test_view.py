@@ -17,7 +17,7 @@ from rrrobot_msgs_py.messages import JointStateMsg, MarkerArrayMsg, StringMsg
 from rrrobot_msgs_py.ros import msg_type, topic_qos
 
 from .conftest import Client, Processes
-from .foxglove_client import PAUSE, PLAY, foxglove_client, view_server
+from .foxglove_client import PAUSE, PLAY, foxglove_client, view_server, wait_for_server
 
 ROOT = Path(__file__).resolve().parents[1]
 BAG = ROOT / "bags" / "gait1_roll_yaw.mcap"
@@ -62,8 +62,13 @@ def test_bag_is_served_with_ros2_schemas_and_playback_control() -> None:
         client.pump_until(lambda: any(m.data == newest.data for m in client.on("/joint_states")))
         received = next(m for m in client.on("/joint_states") if m.data == newest.data)
         assert received.log_time_ns == newest.log_time_ns
-        frame = MarkerArrayMsg.decode(client.pump_until(lambda: client.on("/robot_markers"))[-1].data)
-        hull_matches_state(frame, JointStateMsg.decode(newest.data))
+        newest_state = JointStateMsg.decode(newest.data)
+
+        def frame_of_newest() -> MarkerArrayMsg | None:
+            frames = [MarkerArrayMsg.decode(m.data) for m in client.on("/robot_markers")]
+            return next((f for f in frames if f.markers[0].stamp_ns == newest_state.stamp_ns), None)
+
+        hull_matches_state(client.pump_until(frame_of_newest), newest_state)
         assert client.pump_until(lambda: client.playback_states)
 
         # Playing at 4x from there: the bag's states in order, and the time moving with them.
@@ -154,3 +159,45 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
         fox.publish(8, StringMsg("gait2").encode())
         client.spin_until(lambda: "gait2" in gaits)
     assert gaits == ["gait2"]
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.mark.ros
+def test_launch_view_in_a_namespace_draws_and_records_markers(ros_env: dict[str, str],
+                                                               tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    port = _free_port()
+    launch = subprocess.Popen(
+        [sys.executable, "-m", "rrrobot_bringup.cli", "launch", "--gait", "gait1", "--realtime",
+         "--duration", "4", "--namespace", "robot2", "--view", str(port), "--record", "run.mcap", "-q"],
+        cwd=tmp_path, env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        wait_for_server(port, lambda: launch.poll() is None)
+        with foxglove_client(port) as fox:
+            assert "/robot2/robot_markers" in fox.channels and "/robot2/joint_states" in fox.channels
+            fox.subscribe("/robot2/robot_markers")
+            fox.pump_until(lambda: len(fox.on("/robot2/robot_markers")) >= 2)
+            for frame in fox.on("/robot2/robot_markers"):
+                assert all(m.ns.startswith("robot2/") for m in MarkerArrayMsg.decode(frame.data).markers)
+        output, _ = launch.communicate(timeout=60)
+    finally:
+        if launch.poll() is None:
+            launch.kill()
+            launch.wait()
+    assert launch.returncode == 0, output
+    reader = BagReader(tmp_path / "run.mcap")
+    states = {JointStateMsg.decode(m.data).stamp_ns: JointStateMsg.decode(m.data)
+              for m in reader.messages(["/robot2/joint_states"])}
+    recorded = [MarkerArrayMsg.decode(m.data) for m in reader.messages(["/robot2/robot_markers"])]
+    assert len(recorded) >= 30 * 3  # ~30 frames per sim second
+    for frame in recorded[::10]:
+        hull_matches_state(frame, states[frame.markers[0].stamp_ns])
