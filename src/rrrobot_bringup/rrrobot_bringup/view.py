@@ -93,10 +93,6 @@ class Channels:
         if channel is not None:
             channel.log(data, log_time=log_time_ns)
 
-    @property
-    def topics(self) -> list[str]:
-        return list(self._channels)
-
 
 @dataclass(frozen=True)
 class ClientTopic:
@@ -360,6 +356,8 @@ def serve_bag(path: str | Path, *, host: str = DEFAULT_HOST, port: int = DEFAULT
                    playback_time_range=(playback.start_ns, playback.end_ns))
     announce(f"rrrobot view: serving {path} ({len(messages)} messages, "
              f"{(playback.end_ns - playback.start_ns) / 1e9:.2f} s) on ws://{host}:{server.port}")
+    if reader.info.truncated:
+        announce(f"rrrobot view: {path} is truncated ({reader.info.problem}): serving what it holds")
     for topic in skipped:
         announce(f"rrrobot view: {topic} left out: no definition of {reader.info.topics[topic].type_name}")
     announce(f"rrrobot view: layout {LAYOUT}")
