@@ -126,6 +126,10 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
                                     topic_qos(names.GAIT), raw=True)
     commands = client.node.create_publisher(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
                                             topic_qos(names.JOINT_COMMANDS))
+    latest: list[int] = []
+    client.node.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES,
+                                    lambda raw: latest.append(JointStateMsg.decode(raw).stamp_ns),
+                                    topic_qos(names.JOINT_STATES), raw=True)
     with view_server([], ros_env) as (_, port), foxglove_client(port) as fox:
         assert {"clientPublish", "time"} <= set(fox.server_info["capabilities"])
         assert "cdr" in fox.server_info["supportedEncodings"]
@@ -135,13 +139,16 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
         fox.subscribe("/joint_states", "/robot_markers")
 
         def push() -> bool:
-            commands.publish(JointStateMsg(0, names.LEG_JOINTS, effort=(0.05, -0.05)).encode())
-            client.spin_for(0.05)
+            """Answer the newest state with a constant torque: the body rolls and turns."""
+            client.spin_for(0.02)
+            if latest:
+                commands.publish(JointStateMsg(latest[-1], names.LEG_JOINTS, effort=(0.05, -0.02)).encode())
             return False
 
-        fox.pump_until(lambda: push() or len(fox.on("/robot_markers")) >= 3)
+        fox.pump_until(lambda: push() or len(fox.on("/robot_markers")) >= 20)
         states = {JointStateMsg.decode(m.data).stamp_ns: JointStateMsg.decode(m.data)
                   for m in fox.on("/joint_states")}
+        assert max(abs(s.by_name("position")["body_roll_joint"]) for s in states.values()) > 1e-4
         matched = 0
         for marker_msg in fox.on("/robot_markers"):
             frame = MarkerArrayMsg.decode(marker_msg.data)

@@ -179,3 +179,18 @@ def test_markers_survive_the_codec() -> None:
     assert again.encode() == frame.encode()  # colours are float32 on the wire
     assert [(m.ns, m.position, m.orientation, m.scale, m.points) for m in again.markers] == \
         [(m.ns, m.position, m.orientation, m.scale, m.points) for m in frame.markers]
+
+
+def test_yaw_model_turns_in_place_about_the_vertical() -> None:
+    """The yaw model publishes only body_yaw_joint: roll and pitch are drawn at 0."""
+    view = RobotMarkers(GEOMETRY)
+    msg = conversions.joint_state(0, "yaw", (0.2, 1.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.8, 0.0, 0.0)
+    assert msg.name == ("leg1_joint", "leg2_joint", "body_yaw_joint")
+    frame = view.on_joint_state(msg)
+    assert frame is not None
+    hull = by_ns(frame)[("hull", 0)]
+    np.testing.assert_allclose(matrix(hull.orientation), rotation(0.0, 0.0, 0.8), atol=1e-12)
+    mass = by_ns(frame)[("leg_masses", 1)].position
+    expected = np.array(hull.position) + rotation(0.0, 0.0, 0.8) @ np.array([0.1 * math.cos(1.0), -0.2,
+                                                                             0.1 * math.sin(1.0)])
+    np.testing.assert_allclose(mass, expected, atol=1e-12)
