@@ -13,7 +13,7 @@ from rrrobot_bringup.view import LAYOUT
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagReader
 from rrrobot_msgs_py.definitions import full_definition
-from rrrobot_msgs_py.messages import JointStateMsg, MarkerArrayMsg, StringMsg
+from rrrobot_msgs_py.messages import JointStateMsg, MarkerArrayMsg, PoseStampedMsg, StringMsg
 from rrrobot_msgs_py.ros import msg_type, topic_qos
 
 from .conftest import Client, Processes
@@ -126,6 +126,10 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
                                     topic_qos(names.GAIT), raw=True)
     commands = client.node.create_publisher(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
                                             topic_qos(names.JOINT_COMMANDS))
+    goals: list[PoseStampedMsg] = []
+    client.node.create_subscription(msg_type(names.GOAL_POSE), names.GOAL_POSE,
+                                    lambda raw: goals.append(PoseStampedMsg.decode(raw)),
+                                    topic_qos(names.GOAL_POSE), raw=True)
     latest: list[int] = []
     client.node.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES,
                                     lambda raw: latest.append(JointStateMsg.decode(raw).stamp_ns),
@@ -140,7 +144,7 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
 
         def push() -> bool:
             """Answer the newest state with a constant torque: the body rolls and turns."""
-            client.spin_for(0.02)
+            client.executor.spin_once(timeout_sec=0.0)  # the WebSocket must be read at its pace
             if latest:
                 commands.publish(JointStateMsg(latest[-1], names.LEG_JOINTS, effort=(0.05, -0.02)).encode())
             return False
@@ -165,7 +169,12 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
         fox.pump_until(lambda: any("dropped" in s["message"] for s in fox.statuses))
         fox.publish(8, StringMsg("gait2").encode())
         client.spin_until(lambda: "gait2" in gaits)
+        goal = PoseStampedMsg(0, "odom", (1.5, -0.5, 0.0), (0.0, 0.0, 0.6, 0.8))
+        fox.advertise(9, "/goal_pose", "geometry_msgs/msg/PoseStamped")
+        fox.publish(9, goal.encode())
+        client.spin_until(lambda: goals)
     assert gaits == ["gait2"]
+    assert goals == [goal]
 
 
 def _free_port() -> int:
