@@ -14,7 +14,7 @@ from rclpy.node import Node
 
 from rrrobot_bringup.markers import GeometryError, RobotGeometry, RobotMarkers
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.cdr import CdrError
+from rrrobot_msgs_py.cdr import CdrError, CdrReader
 from rrrobot_msgs_py.messages import DiagnosticStatusMsg, JointStateMsg, MarkerArrayMsg, OdometryMsg
 from rrrobot_msgs_py.parameters import ROBOT_MARKERS
 from rrrobot_msgs_py.qos import VIEWER
@@ -66,14 +66,21 @@ class MarkerNode(Node):
                 self._markers_pub.publish(frame.encode())
         return callback
 
+    # Each stream is decimated on its header stamp before it is decoded: most samples cost
+    # only the callback.
     def _on_joint_state(self, data: bytes) -> MarkerArrayMsg | None:
+        if not self.view.wants(names.JOINT_STATES, CdrReader(data).time()):
+            return None
         return self.view.on_joint_state(JointStateMsg.decode(data))
 
     def _on_ground_truth(self, data: bytes) -> MarkerArrayMsg | None:
+        if not self.view.wants(names.GROUND_TRUTH, CdrReader(data).time()):
+            return None
         return self.view.on_ground_truth(OdometryMsg.decode(data))
 
     def _on_odom(self, data: bytes) -> MarkerArrayMsg | None:
-        self.view.on_odom(OdometryMsg.decode(data))
+        if self.view.wants(names.ODOM, CdrReader(data).time()):
+            self.view.on_odom(OdometryMsg.decode(data))
         return None
 
 

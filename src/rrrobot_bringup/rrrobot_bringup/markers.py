@@ -15,8 +15,10 @@ the frame where odometry starts makes its drift visible as the gap between them.
 - Tracks are drawn on the floor: the ground-truth one is the contact point's path (the contact
   point is right below B), the odometry one is odom's (x, y). Each keeps a point only after
   moving ``path_spacing``, and halves its resolution when it reaches ``max_path_points``.
-- A frame is emitted at most every 1/``rate`` seconds of sim time (decimation), so the markers
-  cost the loop a few messages per sim second whatever the publish rate.
+- Sim time is cut into periods of 1/``rate`` s; each period gives at most one frame, from the
+  first sample in it. :meth:`RobotMarkers.wants` applies the same rule to each input stream
+  before anything is decoded, so a reader sees every stream's first sample of each period
+  (the same stamps on every stream, and a lost sample costs one frame, not the pairing).
 """
 
 from __future__ import annotations
@@ -240,6 +242,20 @@ class RobotMarkers:
         self._joints: JointStateMsg | None = None
         self._position: Vector3 | None = None
         self._last_ns: int | None = None
+        self._wanted: dict[str, int] = {}
+
+    def _new_period(self, stamp_ns: int, last_ns: int | None) -> bool:
+        """True for the first stamp of a period, and after the clock jumped back (a bag replayed)."""
+        return last_ns is None or stamp_ns // self.period_ns != last_ns // self.period_ns \
+            or stamp_ns < last_ns
+
+    def wants(self, stream: str, stamp_ns: int) -> bool:
+        """Whether a sample of ``stream`` stamped ``stamp_ns`` is worth decoding: the first of
+        its period on that stream."""
+        if not self._new_period(stamp_ns, self._wanted.get(stream)):
+            return False
+        self._wanted[stream] = stamp_ns
+        return True
 
     def on_joint_state(self, msg: JointStateMsg) -> MarkerArrayMsg | None:
         self._joints = msg
@@ -258,8 +274,8 @@ class RobotMarkers:
         self.tracks["odom_path"].add(msg.position[0], msg.position[1])
 
     def _frame(self, stamp_ns: int, position: Vector3) -> MarkerArrayMsg | None:
-        if self._last_ns is not None and 0 <= stamp_ns - self._last_ns < self.period_ns:
-            return None  # a clock that jumped back (a replayed bag) starts a new frame at once
+        if not self._new_period(stamp_ns, self._last_ns):
+            return None
         assert self._joints is not None
         try:
             legs = legs_of(self._joints, "position")

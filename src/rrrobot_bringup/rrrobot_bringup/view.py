@@ -46,7 +46,7 @@ from foxglove.websocket import (
 from rrrobot_bringup.markers import GeometryError, RobotGeometry, RobotMarkers
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagMessage, BagReader
-from rrrobot_msgs_py.cdr import CdrError
+from rrrobot_msgs_py.cdr import CdrError, CdrReader
 from rrrobot_msgs_py.definitions import DefinitionNotFoundError, full_definition
 from rrrobot_msgs_py.messages import JointStateMsg, OdometryMsg, decode
 
@@ -158,14 +158,14 @@ class MarkerDrawing:
         """The encoded frame this message completes, if any; bytes that do not decode are skipped."""
         short = self._topics.get(topic)
         try:
+            if short is None or not self.view.wants(short, CdrReader(data).time()):
+                return None
             if short == names.JOINT_STATES:
                 frame = self.view.on_joint_state(JointStateMsg.decode(data))
             elif short == names.GROUND_TRUTH:
                 frame = self.view.on_ground_truth(OdometryMsg.decode(data))
-            elif short == names.ODOM:
-                self.view.on_odom(OdometryMsg.decode(data))
-                return None
             else:
+                self.view.on_odom(OdometryMsg.decode(data))
                 return None
         except CdrError:
             return None

@@ -109,9 +109,10 @@ def test_fixed_base_model_rocks_in_place_at_the_marker_rate() -> None:
         if frame is not None:
             frames[k * step] = frame
     stamps = sorted(frames)
-    gaps = np.diff(stamps)
-    assert stamps[0] == 0
-    assert gaps.min() >= view.period_ns and gaps.max() < view.period_ns + step
+    # One frame per 1/30 s period of sim time, from the period's first sample.
+    assert stamps == [k * step for k in range(200)
+                      if k == 0 or (k * step) // view.period_ns != ((k - 1) * step) // view.period_ns]
+    assert len(stamps) == 30
     last = stamps[-1]
     k = last // step
     hull = by_ns(frames[last])[("hull", 0)]
@@ -147,6 +148,16 @@ def test_rolling_model_frames_pair_attitude_and_position_of_one_stamp() -> None:
     assert track.points[-1] == pytest.approx((0.01 * k, 0.002 * k, 0.0))  # on the floor
     assert all(p[2] == 0.0 for p in track.points)
     assert markers[("robot2/odom_path", 0)].points[-1][0] == pytest.approx(0.009 * k)
+
+
+def test_streams_are_decimated_alike_and_a_lost_sample_costs_one_frame() -> None:
+    view = RobotMarkers(GEOMETRY, rate=30.0)
+    step = 5_000_000
+    joint_stamps = [k * step for k in range(100) if view.wants("joint_states", k * step)]
+    truth_stamps = [k * step for k in range(100) if k != 7 and view.wants("ground_truth", k * step)]
+    assert joint_stamps[:2] == [0, 35_000_000] and truth_stamps[:2] == [0, 40_000_000]
+    assert joint_stamps[2:] == truth_stamps[2:]  # back in step from the next period on
+    assert view.wants("joint_states", 0)  # the clock jumped back: a replayed bag starts again
 
 
 def test_track_is_decimated_and_bounded() -> None:
