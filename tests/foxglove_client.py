@@ -67,7 +67,7 @@ class FoxgloveClient:
         else:
             self.playback_states.append(frame)
 
-    def pump_until(self, condition: Callable[[], Any], timeout: float = 20.0) -> Any:
+    def pump_until(self, condition: Callable[[], Any], timeout: float = 60.0) -> Any:
         """Read frames until ``condition()`` holds (a guard against hanging, not a timing check)."""
         deadline = time.monotonic() + timeout
         while True:

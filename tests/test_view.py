@@ -110,30 +110,26 @@ def test_bad_bag_and_address_are_one_line_errors(tmp_path: Path) -> None:
 
 
 SIM = "rrrobot_sim.simulator_node"
+GAIT = "rrrobot_gaits.gait_node"
 MARKERS = "rrrobot_bringup.marker_node"
 
 
 @pytest.mark.ros
 def test_live_stack_markers_and_gait_selector(processes: Processes, client: Client,
                                               ros_env: dict[str, str]) -> None:
-    """The simulator rocking in realtime under a constant command, the marker node drawing it,
-    the viewer bridging both; a client publishes a gait choice that reaches DDS."""
-    processes.start("simulator", SIM, "-p", "lockstep:=false", "-p", "initial_leg_angles:=[0.5, -0.5]")
+    """The simulator and the gait controller in realtime, the marker node drawing the robot,
+    the viewer bridging them; a client publishes a gait choice and a goal that reach DDS."""
+    processes.start("simulator", SIM, "-p", "lockstep:=false")
+    processes.start("gait_controller", GAIT, "-p", "gait:=gait1")
     processes.start("robot_markers", MARKERS)
     gaits: list[str] = []
     client.node.create_subscription(msg_type(names.GAIT), names.GAIT,
                                     lambda raw: gaits.append(StringMsg.decode(raw).data),
                                     topic_qos(names.GAIT), raw=True)
-    commands = client.node.create_publisher(msg_type(names.JOINT_COMMANDS), names.JOINT_COMMANDS,
-                                            topic_qos(names.JOINT_COMMANDS))
     goals: list[PoseStampedMsg] = []
     client.node.create_subscription(msg_type(names.GOAL_POSE), names.GOAL_POSE,
                                     lambda raw: goals.append(PoseStampedMsg.decode(raw)),
                                     topic_qos(names.GOAL_POSE), raw=True)
-    latest: list[int] = []
-    client.node.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES,
-                                    lambda raw: latest.append(JointStateMsg.decode(raw).stamp_ns),
-                                    topic_qos(names.JOINT_STATES), raw=True)
     with view_server([], ros_env) as (_, port), foxglove_client(port) as fox:
         assert {"clientPublish", "time"} <= set(fox.server_info["capabilities"])
         assert "cdr" in fox.server_info["supportedEncodings"]
@@ -142,17 +138,14 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
             assert channel["schemaName"] == type_name and channel["encoding"] == "cdr"
         fox.subscribe("/joint_states", "/robot_markers")
 
-        def push() -> bool:
-            """Answer the newest state with a constant torque: the body rolls and turns."""
-            client.executor.spin_once(timeout_sec=0.0)  # the WebSocket must be read at its pace
-            if latest:
-                commands.publish(JointStateMsg(latest[-1], names.LEG_JOINTS, effort=(0.05, -0.02)).encode())
-            return False
+        def rocking_frames() -> list[MarkerArrayMsg]:
+            frames = [MarkerArrayMsg.decode(m.data) for m in fox.on("/robot_markers")]
+            return [f for f in frames
+                    if abs(quaternion_roll_yaw(f.markers[0].orientation)[0]) > 1e-4]
 
-        fox.pump_until(lambda: push() or len(fox.on("/robot_markers")) >= 20)
+        fox.pump_until(lambda: len(rocking_frames()) >= 3)
         states = {JointStateMsg.decode(m.data).stamp_ns: JointStateMsg.decode(m.data)
                   for m in fox.on("/joint_states")}
-        assert max(abs(s.by_name("position")["body_roll_joint"]) for s in states.values()) > 1e-4
         matched = 0
         for marker_msg in fox.on("/robot_markers"):
             frame = MarkerArrayMsg.decode(marker_msg.data)

@@ -25,7 +25,7 @@ from rrrobot_msgs_py.ros import message_class, qos_profile
 
 STACK_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS, names.GAIT,
                 names.LEG_TARGETS, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS,
-                names.ROBOT_MARKERS)
+                names.GROUND_TRUTH, names.ROBOT_MARKERS)
 """What ``rrrobot launch --record`` and ``rrrobot record`` take by default."""
 
 
