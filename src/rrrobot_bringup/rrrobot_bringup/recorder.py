@@ -34,10 +34,17 @@ CLOCK_TYPE = names.TOPIC_TYPES[names.CLOCK]
 _STAMP_FIRST = names.STAMPED_TYPES | {CLOCK_TYPE}
 
 
+_STAMP_OF_FIRST_ELEMENT = frozenset({"visualization_msgs/msg/MarkerArray"})
+"""Arrays whose first element's header stamp (after the uint32 count) is the message's time."""
+
+
 def log_time_ns(type_name: str, data: bytes, clock: Callable[[], int]) -> int:
     """Sim time of a message: its header stamp, the clock value, or else ``clock()``."""
     if type_name in _STAMP_FIRST and len(data) >= 12:
         sec, nanosec = _STAMP.unpack_from(data, 4)
+        return int(sec * 1_000_000_000 + nanosec)
+    if type_name in _STAMP_OF_FIRST_ELEMENT and len(data) >= 16 and data[4:8] != b"\0\0\0\0":
+        sec, nanosec = _STAMP.unpack_from(data, 8)
         return int(sec * 1_000_000_000 + nanosec)
     return clock()
 
