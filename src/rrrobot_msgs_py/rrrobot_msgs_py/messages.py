@@ -306,12 +306,12 @@ class MarkerMsg:
         w.float32_array(self.color)
         w.time(self.lifetime_ns)
         w.uint8(int(self.frame_locked))
+        # geometry_msgs/Point and std_msgs/ColorRGBA are runs of one primitive: a sequence of
+        # them is one flat array after its count (the paths' thousands of points in one pack).
         w.uint32(len(self.points))
-        for point in self.points:
-            w.float64_array(point)
+        w.float64_array([v for point in self.points for v in point])
         w.uint32(len(self.colors))
-        for color in self.colors:
-            w.float32_array(color)
+        w.float32_array([v for color in self.colors for v in color])
         w.string("")  # texture_resource
         w.time(0)  # texture: sensor_msgs/CompressedImage header, format, data
         w.string("")
@@ -334,8 +334,10 @@ class MarkerMsg:
         cr, cg, cb, ca = r.float32_array(4)
         lifetime = r.time()
         frame_locked = bool(r.uint8())
-        points = tuple(_vector3(r.float64_array(3)) for _ in range(r.uint32()))
-        colors = tuple(_rgba(r.float32_array(4)) for _ in range(r.uint32()))
+        flat = r.float64_array(3 * r.uint32())
+        points = tuple(_vector3(flat[i:i + 3]) for i in range(0, len(flat), 3))
+        flat = r.float32_array(4 * r.uint32())
+        colors = tuple(_rgba(flat[i:i + 4]) for i in range(0, len(flat), 4))
         r.string()  # texture_resource
         r.time()
         r.string()
