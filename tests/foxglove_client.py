@@ -24,7 +24,9 @@ from websockets.sync.client import ClientConnection, connect
 SUBPROTOCOL = "foxglove.sdk.v1"
 SERVER_MESSAGE_DATA = 1
 SERVER_TIME = 2
+SERVER_SERVICE_RESPONSE = 3
 CLIENT_MESSAGE_DATA = 1
+CLIENT_SERVICE_CALL = 2
 CLIENT_PLAYBACK_CONTROL = 3
 PLAY, PAUSE = 0, 1
 
@@ -45,6 +47,9 @@ class FoxgloveClient:
     messages: list[Received] = field(default_factory=list)
     times: list[int] = field(default_factory=list)
     playback_states: list[bytes] = field(default_factory=list)
+    services: dict[str, dict[str, Any]] = field(default_factory=dict)
+    service_responses: dict[int, bytes] = field(default_factory=dict)
+    service_failures: dict[int, str] = field(default_factory=dict)
     _subscriptions: dict[int, str] = field(default_factory=dict)
 
     def _take(self, frame: str | bytes) -> None:
@@ -57,6 +62,11 @@ class FoxgloveClient:
                     self.channels[channel["topic"]] = channel
             elif message["op"] == "status":
                 self.statuses.append(message)
+            elif message["op"] == "advertiseServices":
+                for service in message["services"]:
+                    self.services[service["name"]] = service
+            elif message["op"] == "serviceCallFailure":
+                self.service_failures[message["callId"]] = message["message"]
             return
         opcode = frame[0]
         if opcode == SERVER_MESSAGE_DATA:
@@ -64,6 +74,9 @@ class FoxgloveClient:
             self.messages.append(Received(self._subscriptions[subscription], log_time, frame[13:]))
         elif opcode == SERVER_TIME:
             self.times.append(struct.unpack_from("<Q", frame, 1)[0])
+        elif opcode == SERVER_SERVICE_RESPONSE:
+            _, call_id, encoding_len = struct.unpack_from("<III", frame, 1)
+            self.service_responses[call_id] = frame[13 + encoding_len:]
         else:
             self.playback_states.append(frame)
 
@@ -102,6 +115,11 @@ class FoxgloveClient:
 
     def publish(self, channel_id: int, data: bytes) -> None:
         self.ws.send(struct.pack("<BI", CLIENT_MESSAGE_DATA, channel_id) + data)
+
+    def call_service(self, name: str, call_id: int, payload: bytes) -> None:
+        encoding = b"cdr"
+        self.ws.send(struct.pack("<BIII", CLIENT_SERVICE_CALL, self.services[name]["id"], call_id,
+                                 len(encoding)) + encoding + payload)
 
     def on(self, topic: str) -> list[Received]:
         return [m for m in self.messages if m.topic == topic]

@@ -162,6 +162,24 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
         fox.pump_until(lambda: any("dropped" in s["message"] for s in fox.statuses))
         fox.publish(8, StringMsg("gait2").encode())
         client.spin_until(lambda: "gait2" in gaits)
+        # The simulator's ~/pause through the app's service call, CDR both ways.
+        from rclpy.serialization import deserialize_message, serialize_message
+        from std_srvs.srv import SetBool
+
+        service = fox.services["/simulator/pause"]
+        assert service["type"] == "std_srvs/srv/SetBool"
+        fox.call_service("/simulator/pause", 1, bytes(serialize_message(SetBool.Request(data=True))))
+        reply = deserialize_message(fox.pump_until(lambda: fox.service_responses.get(1)),
+                                    SetBool.Response)
+        assert reply.success
+        paused_at = JointStateMsg.decode(fox.on("/joint_states")[-1].data).stamp_ns
+        fox.call_service("/simulator/pause", 2, bytes(serialize_message(SetBool.Request(data=False))))
+        assert deserialize_message(fox.pump_until(lambda: fox.service_responses.get(2)),
+                                   SetBool.Response).success
+        fox.pump_until(lambda: JointStateMsg.decode(fox.on("/joint_states")[-1].data).stamp_ns > paused_at)
+        fox.call_service("/odometry/reset", 3, b"\x00\x01\x00\x00")  # no odometry node runs
+        assert "not available" in fox.pump_until(lambda: fox.service_failures.get(3))
+
         goal = PoseStampedMsg(0, "odom", (1.5, -0.5, 0.0), (0.0, 0.0, 0.6, 0.8))
         fox.advertise(9, "/goal_pose", "geometry_msgs/msg/PoseStamped")
         fox.publish(9, goal.encode())

@@ -27,9 +27,10 @@ import time
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import foxglove
-from foxglove import Schema, StatusLevel
+from foxglove import MessageSchema, Schema, Service, ServiceRequest, ServiceSchema, StatusLevel
 from foxglove.websocket import (
     Capability,
     ChannelView,
@@ -47,7 +48,7 @@ from rrrobot_bringup.markers import GeometryError, RobotGeometry, RobotMarkers
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.bag import BagMessage, BagReader
 from rrrobot_msgs_py.cdr import CdrError, CdrReader
-from rrrobot_msgs_py.definitions import DefinitionNotFoundError, full_definition
+from rrrobot_msgs_py.definitions import DefinitionNotFoundError, full_definition, share_directories
 from rrrobot_msgs_py.messages import JointStateMsg, OdometryMsg, decode
 
 DEFAULT_HOST = "127.0.0.1"
@@ -61,6 +62,12 @@ TIME_BROADCAST_PERIOD = 1 / 30
 CLIENT_TOPICS = (names.GAIT, names.GOAL_POSE, names.LEG_TARGETS)
 """What a Foxglove client may publish on: the gait selector, the goal tool, manual leg targets."""
 
+SERVICES = {"simulator/pause": "std_srvs/srv/SetBool", "simulator/reset": "std_srvs/srv/Trigger",
+            "odometry/reset": "std_srvs/srv/Trigger"}
+"""The nodes' services the app may call (Service Call panel), relative to the namespace."""
+SERVICE_TIMEOUT = 5.0
+"""Seconds a service call from the app waits for the node's answer."""
+
 
 class ViewError(ValueError):
     """A bag or an address the viewer cannot serve."""
@@ -69,6 +76,26 @@ class ViewError(ValueError):
 def ros2_schema(type_name: str) -> Schema:
     """The ``ros2msg`` schema of ``pkg/msg/Type``, its dependencies appended as rosbag2 does."""
     return Schema(name=type_name, encoding="ros2msg", data=full_definition(type_name).encode())
+
+
+def service_schema(type_name: str) -> ServiceSchema:
+    """The ``ros2msg`` request and response schemas of ``pkg/srv/Type`` from its .srv file.
+
+    Raises
+    ------
+    DefinitionNotFoundError
+        If no share directory holds the .srv file.
+    """
+    package, _, name = type_name.split("/")
+    for share in share_directories():
+        path = share / package / "srv" / f"{name}.srv"
+        if path.is_file():
+            request, _, response = path.read_text().partition("\n---\n")
+            return ServiceSchema(type_name, request=MessageSchema(encoding="cdr", schema=Schema(
+                name=f"{type_name}_Request", encoding="ros2msg", data=request.encode())),
+                response=MessageSchema(encoding="cdr", schema=Schema(
+                    name=f"{type_name}_Response", encoding="ros2msg", data=response.encode())))
+    raise DefinitionNotFoundError(f"no {package}/srv/{name}.srv in any share directory")
 
 
 class Channels:
@@ -321,12 +348,13 @@ class Listener(ServerListener):
 
 
 def start(*, host: str, port: int, name: str, listener: Listener, capabilities: list[Capability],
-          playback_time_range: tuple[int, int] | None = None) -> WebSocketServer:
+          playback_time_range: tuple[int, int] | None = None,
+          services: list[Service] | None = None) -> WebSocketServer:
     """The WebSocket server; an address that cannot be bound is a one-line ViewError."""
     try:
         return foxglove.start_server(
             name=name, host=host, port=port, capabilities=capabilities, server_listener=listener,
-            supported_encodings=["cdr"], playback_time_range=playback_time_range)
+            supported_encodings=["cdr"], playback_time_range=playback_time_range, services=services)
     except Exception as exc:  # the SDK raises its own RuntimeError subclasses
         raise ViewError(f"cannot serve on {host}:{port}: {str(exc).splitlines()[0]}") from exc
 
@@ -378,6 +406,34 @@ def _namespace_of(topics: Iterable[str]) -> str:
     return ""
 
 
+def ros_service(node: Any, name: str, type_name: str) -> Service:
+    """A Foxglove service that forwards each call to the ROS service ``name``.
+
+    The SDK calls the handler on its own thread while the main thread spins the node, which
+    completes the call; an error (no such service, no answer) goes back to the app as the
+    call's failure message.
+    """
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from rrrobot_msgs_py.ros import message_class
+
+    ros_type: Any = message_class(type_name)  # a service type: Request and Response inside
+    client = node.create_client(ros_type, name)
+
+    def handler(request: ServiceRequest) -> bytes:
+        if not client.service_is_ready():
+            raise RuntimeError(f"{name} is not available")
+        answered = threading.Event()
+        future = client.call_async(deserialize_message(request.payload, ros_type.Request))
+        future.add_done_callback(lambda _: answered.set())
+        if not answered.wait(SERVICE_TIMEOUT):
+            client.remove_pending_request(future)
+            raise RuntimeError(f"{name} did not answer within {SERVICE_TIMEOUT:g} s")
+        return bytes(serialize_message(future.result()))
+
+    return Service(name, schema=service_schema(type_name), handler=handler)
+
+
 @dataclass
 class SimClock:
     """The latest ``/clock`` value (ns) and when the server last told the clients (wall s)."""
@@ -401,12 +457,14 @@ def serve_live(*, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, namespace:
     from rrrobot_msgs_py.ros import (
         RawPublisher,
         StopRequest,
+        die_with_parent,
         make_executor,
         msg_type,
         qos_profile,
         sim_time_override,
     )
 
+    die_with_parent()  # started by rrrobot launch --view: go when the launcher goes
     rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     stop = StopRequest()
     stop.install()
@@ -438,9 +496,11 @@ def serve_live(*, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, namespace:
         node.create_subscription(msg_type(short), topic, functools.partial(on_message, topic, type_name),
                                  qos_profile(qos), raw=True)
     publishing = ClientPublishing(namespace, lambda short, data: publishers[short].publish(data), report)
+    services = [ros_service(node, f"{namespace}/{name}", type_name) for name, type_name in SERVICES.items()]
     try:
         server = start(host=host, port=port, name="rrrobot view (live)", listener=Listener(publishing),
-                       capabilities=[Capability.ClientPublish, Capability.Time])
+                       capabilities=[Capability.ClientPublish, Capability.Time, Capability.Services],
+                       services=services)
         announce(f"rrrobot view: bridging the stack{' in ' + namespace if namespace else ''} "
                  f"on ws://{host}:{server.port}")
         announce(f"rrrobot view: layout {LAYOUT}")
