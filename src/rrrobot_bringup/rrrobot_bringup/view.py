@@ -67,6 +67,8 @@ SERVICES = {"simulator/pause": "std_srvs/srv/SetBool", "simulator/reset": "std_s
 """The nodes' services the app may call (Service Call panel), relative to the namespace."""
 SERVICE_TIMEOUT = 5.0
 """Seconds a service call from the app waits for the node's answer."""
+SERVICE_DISCOVERY = 1.0
+"""Seconds a service call waits for the node's service to be known (just after start-up)."""
 
 
 class ViewError(ValueError):
@@ -421,7 +423,7 @@ def ros_service(node: Any, name: str, type_name: str) -> Service:
     client = node.create_client(ros_type, name)
 
     def handler(request: ServiceRequest) -> bytes:
-        if not client.service_is_ready():
+        if not client.wait_for_service(timeout_sec=SERVICE_DISCOVERY):
             raise RuntimeError(f"{name} is not available")
         answered = threading.Event()
         future = client.call_async(deserialize_message(request.payload, ros_type.Request))
