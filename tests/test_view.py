@@ -138,22 +138,28 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
             assert channel["schemaName"] == type_name and channel["encoding"] == "cdr"
         fox.subscribe("/joint_states", "/robot_markers")
 
-        def rocking_frames() -> list[MarkerArrayMsg]:
-            frames = [MarkerArrayMsg.decode(m.data) for m in fox.on("/robot_markers")]
-            return [f for f in frames
-                    if abs(quaternion_roll_yaw(f.markers[0].orientation)[0]) > 1e-4]
+        states: dict[int, JointStateMsg] = {}
+        frames: list[MarkerArrayMsg] = []
+        read = 0
 
-        fox.pump_until(lambda: len(rocking_frames()) >= 3)
-        states = {JointStateMsg.decode(m.data).stamp_ns: JointStateMsg.decode(m.data)
-                  for m in fox.on("/joint_states")}
-        matched = 0
-        for marker_msg in fox.on("/robot_markers"):
-            frame = MarkerArrayMsg.decode(marker_msg.data)
-            state = states.get(frame.markers[0].stamp_ns)
-            if state is not None:
-                hull_matches_state(frame, state)
-                matched += 1
-        assert matched >= 1
+        def rocking_frames_with_their_state() -> list[tuple[MarkerArrayMsg, JointStateMsg]] | None:
+            """Three frames of a tilted body whose joint state the client also received (both
+            streams are best effort, and a busy machine loses some samples)."""
+            nonlocal read
+            for message in fox.messages[read:]:
+                if message.topic == "/joint_states":
+                    state = JointStateMsg.decode(message.data)
+                    states[state.stamp_ns] = state
+                else:
+                    frames.append(MarkerArrayMsg.decode(message.data))
+            read = len(fox.messages)
+            pairs = [(f, states[f.markers[0].stamp_ns]) for f in frames
+                     if f.markers[0].stamp_ns in states
+                     and abs(quaternion_roll_yaw(f.markers[0].orientation)[0]) > 1e-4]
+            return pairs[:3] if len(pairs) >= 3 else None
+
+        for frame, state in fox.pump_until(rocking_frames_with_their_state):
+            hull_matches_state(frame, state)
 
         fox.advertise(7, "/joint_commands", "sensor_msgs/msg/JointState")
         fox.pump_until(lambda: any("/joint_commands" in s["message"] for s in fox.statuses))

@@ -14,6 +14,10 @@ from pathlib import Path
 
 from rrrobot_msgs_py.names import GAIT_NAMES, MODEL_NAMES
 
+VIEW_HOST = "127.0.0.1"
+VIEW_PORT = 8765
+"""Where rrrobot view serves by default: the Foxglove app's default address, this machine only."""
+
 PARAMETER_HELP = ("set a ROS parameter, e.g. -p kp:=3.0 or -p simulator.torque_limit:=0.5 "
                   "(repeatable; values are YAML)")
 
@@ -132,7 +136,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     if args.view is not None:
         if not 1 <= args.view <= 65535:
             raise UsageError(f"--view takes a port 1..65535, got {args.view}")
-        print(f"  view                     ws://127.0.0.1:{args.view} (layout {_layout_path()})",
+        print(f"  view                     ws://{VIEW_HOST}:{args.view} (layout {_layout_path()})",
               flush=True)
     if args.record:
         from rrrobot_msgs_py.bag import BagWriter
@@ -295,9 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
     lau.add_argument("--record", metavar="MCAP", help="record every topic of the stack to this bag")
     lau.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd")
     lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
-    lau.add_argument("--view", type=int, nargs="?", const=8765, metavar="PORT",
-                     help="also serve the stack to the Foxglove app on ws://127.0.0.1:PORT (8765); "
-                          "with --realtime to watch it at the pace of the wall clock")
+    lau.add_argument("--view", type=int, nargs="?", const=VIEW_PORT, metavar="PORT",
+                     help=f"also serve the stack to the Foxglove app on ws://{VIEW_HOST}:PORT "
+                          f"({VIEW_PORT}); with --realtime to watch it at the pace of the wall clock")
     lau.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     lau.set_defaults(func=cmd_launch)
 
@@ -344,8 +348,8 @@ def build_parser() -> argparse.ArgumentParser:
                                       "stack, or BAG with play, pause and seek. Open it in the "
                                       "Foxglove app with the layout it prints.")
     view.add_argument("bag", nargs="?", help="MCAP file to serve (default: bridge the live stack)")
-    view.add_argument("--host", default="127.0.0.1", help="address to bind (127.0.0.1; 0.0.0.0 for all)")
-    view.add_argument("--port", type=int, default=8765, help="port (8765; 0 picks a free one)")
+    view.add_argument("--host", default=VIEW_HOST, help=f"address to bind ({VIEW_HOST}; 0.0.0.0 for all)")
+    view.add_argument("--port", type=int, default=VIEW_PORT, help=f"port ({VIEW_PORT}; 0 picks a free one)")
     view.add_argument("--namespace", default="", help="namespace of the stack to bridge (live)")
     view.add_argument("--play", action="store_true", help="start playing the bag at once")
     view.set_defaults(func=cmd_view)

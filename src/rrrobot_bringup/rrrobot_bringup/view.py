@@ -10,7 +10,7 @@ exactly what a ROS node sees.
   server's clock follows ``/clock`` (``Time`` capability). Clients may publish on ``gait``,
   ``goal_pose`` and ``leg_targets`` (``ClientPublish``, CDR only): what they send is checked
   to decode as the topic's type and then published on DDS; anything else is refused with a
-  status message.
+  status message. The nodes' pause and reset services are offered to the app (``Services``).
 - A bag: the run is served on its own timeline (``playback_time_range``, so the app shows
   play, pause, speed and seek). A seek first sends the newest message of every topic before
   the seek time, so a paused view shows the robot as it was then. Bags recorded without
@@ -51,8 +51,6 @@ from rrrobot_msgs_py.cdr import CdrError, CdrReader
 from rrrobot_msgs_py.definitions import DefinitionNotFoundError, full_definition, share_directories
 from rrrobot_msgs_py.messages import JointStateMsg, OdometryMsg, decode
 
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_PORT = 8765
 LAYOUT = Path(__file__).resolve().parent / "layouts" / "rrrobot.json"
 """The Foxglove layout shipped with the package (3D scene, plots, gait selector, goal tool)."""
 
@@ -286,9 +284,10 @@ class BagPlayback:
             self._log(message)
         server.broadcast_time(target_ns)
 
-    def run(self, server: WebSocketServer, stop: threading.Event) -> None:
+    def run(self, server: WebSocketServer) -> None:
+        """Send the bag as the app asks, until interrupted (Ctrl-C)."""
         last_broadcast = 0.0
-        while not stop.is_set():
+        while True:
             with self._lock:
                 if self._seek_to is not None:
                     self._seek(server, self._seek_to)
@@ -361,10 +360,8 @@ def start(*, host: str, port: int, name: str, listener: Listener, capabilities: 
         raise ViewError(f"cannot serve on {host}:{port}: {str(exc).splitlines()[0]}") from exc
 
 
-def serve_bag(path: str | Path, *, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
-              autoplay: bool = False, stop: threading.Event | None = None,
-              announce: Callable[[str], None] = print) -> None:
-    """Serve a recorded run until ``stop`` is set (or Ctrl-C)."""
+def serve_bag(path: str | Path, *, host: str, port: int, autoplay: bool = False) -> None:
+    """Serve a recorded run until Ctrl-C."""
     reader = BagReader(path)
     messages = list(reader.messages())
     channels = Channels()
@@ -376,7 +373,7 @@ def serve_bag(path: str | Path, *, host: str = DEFAULT_HOST, port: int = DEFAULT
         try:
             markers = MarkerDrawing(geometry_of_run(reader.info.run_parameters), namespace)
         except GeometryError as exc:
-            announce(f"rrrobot view: no robot_markers drawn: {exc}")
+            print(f"rrrobot view: no robot_markers drawn: {exc}")
         else:
             channels.add(markers_topic, names.TOPIC_TYPES[names.ROBOT_MARKERS])
     playback = BagPlayback(messages, channels, markers)
@@ -384,18 +381,17 @@ def serve_bag(path: str | Path, *, host: str = DEFAULT_HOST, port: int = DEFAULT
     server = start(host=host, port=port, name=f"rrrobot view {Path(path).name}", listener=listener,
                    capabilities=[Capability.Time],
                    playback_time_range=(playback.start_ns, playback.end_ns))
-    announce(f"rrrobot view: serving {path} ({len(messages)} messages, "
+    print(f"rrrobot view: serving {path} ({len(messages)} messages, "
              f"{(playback.end_ns - playback.start_ns) / 1e9:.2f} s) on ws://{host}:{server.port}")
     if reader.info.truncated:
-        announce(f"rrrobot view: {path} is truncated ({reader.info.problem}): serving what it holds")
+        print(f"rrrobot view: {path} is truncated ({reader.info.problem}): serving what it holds")
     for topic in skipped:
-        announce(f"rrrobot view: {topic} left out: no definition of {reader.info.topics[topic].type_name}")
-    announce(f"rrrobot view: layout {LAYOUT}")
+        print(f"rrrobot view: {topic} left out: no definition of {reader.info.topics[topic].type_name}")
+    print(f"rrrobot view: layout {LAYOUT}", flush=True)  # a pipe reader waits for these lines
     if autoplay:
         playback.play()
-    stop = stop or threading.Event()
     try:
-        playback.run(server, stop)
+        playback.run(server)
     finally:
         server.stop()
 
@@ -447,8 +443,7 @@ class SimClock:
         return self.now_ns
 
 
-def serve_live(*, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, namespace: str = "",
-               announce: Callable[[str], None] = print) -> None:
+def serve_live(*, host: str, port: int, namespace: str = "") -> None:
     """Bridge the running stack until SIGINT or SIGTERM."""
     import rclpy
     from rclpy.node import Node
@@ -503,9 +498,9 @@ def serve_live(*, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, namespace:
         server = start(host=host, port=port, name="rrrobot view (live)", listener=Listener(publishing),
                        capabilities=[Capability.ClientPublish, Capability.Time, Capability.Services],
                        services=services)
-        announce(f"rrrobot view: bridging the stack{' in ' + namespace if namespace else ''} "
+        print(f"rrrobot view: bridging the stack{' in ' + namespace if namespace else ''} "
                  f"on ws://{host}:{server.port}")
-        announce(f"rrrobot view: layout {LAYOUT}")
+        print(f"rrrobot view: layout {LAYOUT}", flush=True)
         while not stop.requested and rclpy.ok():
             executor.spin_once(timeout_sec=0.05)
             wall = time.monotonic()
