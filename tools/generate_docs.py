@@ -13,7 +13,7 @@ import argparse
 import pathlib
 import sys
 
-from rrrobot_msgs_py.parameters import NODES, ParameterSpec
+from rrrobot_msgs_py.parameters import NODES, ROBOT_MARKERS, ParameterSpec
 
 OUTPUT = pathlib.Path(__file__).resolve().parents[1] / "docs/parameters.md"
 
@@ -51,7 +51,7 @@ def generate() -> str:
         "parameters are fixed at start-up.",
         "",
     ]
-    for node, table in NODES.items():
+    for node, table in {**NODES, "robot_markers": ROBOT_MARKERS}.items():
         lines += [f"## `{node}`", "", "| name | default | unit | range | description |",
                   "|---|---|---|---|---|"]
         for name, spec in table.items():

@@ -30,6 +30,8 @@ from rrrobot_msgs_py.ros import (
 
 
 class MarkerNode(Node):
+    PARAMETER_TABLE = ROBOT_MARKERS
+
     def __init__(self) -> None:
         super().__init__("robot_markers", parameter_overrides=sim_time_override())
         self.params = ParameterBinder(self, ROBOT_MARKERS, lambda changes: None)  # all read-only

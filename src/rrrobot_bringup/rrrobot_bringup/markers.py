@@ -1,7 +1,7 @@
 """The robot as RViz/Foxglove markers: state in, ``visualization_msgs/MarkerArray`` out. No ROS.
 
 Everything is drawn in one frame, ``odom``, so a viewer without tf2 shows the whole scene:
-``world`` (ground truth) and ``odom`` coincide at t = 0 (DESIGN.md), and drawing both tracks in
+``world`` (ground truth) and ``odom`` coincide at t = 0 (docs/interface.md), and drawing both tracks in
 the frame where odometry starts makes its drift visible as the gap between them.
 
 - The hull is the sphere of radius R about the body centre B. The rolling model gives B's
@@ -58,7 +58,7 @@ class GeometryError(ValueError):
 
 @dataclass(frozen=True)
 class RobotGeometry:
-    """Dimensions of DESIGN.md: hip offset b (m), leg length l (m), hull radius R (m)."""
+    """Dimensions of docs/interface.md: hip offset b (m), leg length l (m), hull radius R (m)."""
 
     hip_offset: float = 0.2
     leg_length: float = 0.1
@@ -72,7 +72,7 @@ class RobotGeometry:
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, object]) -> RobotGeometry:
-        """From simulator parameters (names of DESIGN.md); the hull radius defaults to b.
+        """From simulator parameters (names of docs/interface.md); the hull radius defaults to b.
 
         Raises
         ------

@@ -1,5 +1,5 @@
 """The markers against the state they show, by an independent route: rotation matrices built
-from DESIGN.md's R = Rz(yaw)·Ry(pitch)·Rx(roll), not the quaternions the markers carry."""
+from docs/interface.md's R = Rz(yaw)·Ry(pitch)·Rx(roll), not the quaternions the markers carry."""
 
 from __future__ import annotations
 

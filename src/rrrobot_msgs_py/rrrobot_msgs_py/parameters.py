@@ -251,7 +251,7 @@ ROBOT_MARKERS = _table(
                   0.1, 1000.0, read_only=True),
     SIMULATOR["leg_length"],
     SIMULATOR["hip_offset"],
-    ParameterSpec("hull_radius", 0.0, "Hull radius R drawn; 0: the hip offset b (DESIGN.md)", "m",
+    ParameterSpec("hull_radius", 0.0, "Hull radius R drawn; 0: the hip offset b", "m",
                   0.0, 10.0, read_only=True),
 )
 """The ``robot_markers`` node: started with the simulator's params file, it draws the robot
