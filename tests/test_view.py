@@ -203,6 +203,7 @@ def _free_port() -> int:
 
 
 @pytest.mark.ros
+@pytest.mark.slow
 def test_launch_view_in_a_namespace_draws_and_records_markers(ros_env: dict[str, str],
                                                                tmp_path: Path) -> None:
     import subprocess
