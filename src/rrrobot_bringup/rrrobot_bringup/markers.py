@@ -38,6 +38,7 @@ from rrrobot_msgs_py.messages import (
     Quaternion,
     Vector3,
 )
+from rrrobot_msgs_py.parameters import ROBOT_MARKERS, SIMULATOR
 
 NANOSECONDS = 1_000_000_000
 BODY_JOINTS = ("body_roll_joint", "body_pitch_joint", "body_yaw_joint")
@@ -60,9 +61,9 @@ class GeometryError(ValueError):
 class RobotGeometry:
     """Dimensions of docs/interface.md: hip offset b (m), leg length l (m), hull radius R (m)."""
 
-    hip_offset: float = 0.2
-    leg_length: float = 0.1
-    hull_radius: float = 0.2
+    hip_offset: float = SIMULATOR["hip_offset"].default
+    leg_length: float = SIMULATOR["leg_length"].default
+    hull_radius: float = SIMULATOR["hip_offset"].default  # the hull's default radius is b
 
     def __post_init__(self) -> None:
         for key in ("hip_offset", "leg_length", "hull_radius"):
@@ -230,8 +231,8 @@ class RobotMarkers:
     without, on the joint state itself.
     """
 
-    def __init__(self, geometry: RobotGeometry, *, rate: float = 30.0, namespace: str = "",
-                 frame_id: str = names.ODOM_FRAME) -> None:
+    def __init__(self, geometry: RobotGeometry, *, rate: float = ROBOT_MARKERS["marker_rate"].default,
+                 namespace: str = "", frame_id: str = names.ODOM_FRAME) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"marker rate must be > 0 Hz, got {rate}")
         self.geometry = geometry
