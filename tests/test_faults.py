@@ -186,7 +186,7 @@ def test_killing_the_launcher_takes_every_node_with_it(ros_env: dict[str, str], 
     try:
         client.spin_until(lambda: states and states[-1].stamp_ns > 500_000_000, timeout=60)
         nodes = children(launch.pid)
-        assert len(nodes) == 3
+        assert len(nodes) == 4  # simulator, gait controller, odometry, robot markers
         os.killpg(launch.pid, signal.SIGKILL)
         launch.wait(timeout=10)
         deadline = time.monotonic() + 1.0

@@ -249,7 +249,7 @@ def test_launch_ctrl_c_stops_everything_cleanly(ros_env: dict[str, str], tmp_pat
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     client.spin_until(lambda: states and states[-1].stamp_ns > 1_000_000_000, timeout=60)  # running
     nodes = children(process.pid)
-    assert len(nodes) == 3
+    assert len(nodes) == 4  # simulator, gait controller, odometry, robot markers
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
     assert process.returncode == 0, out + err

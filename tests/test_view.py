@@ -183,8 +183,12 @@ def test_live_stack_markers_and_gait_selector(processes: Processes, client: Clie
         assert deserialize_message(fox.pump_until(lambda: fox.service_responses.get(2)),
                                    SetBool.Response).success
         fox.pump_until(lambda: JointStateMsg.decode(fox.on("/joint_states")[-1].data).stamp_ns > paused_at)
-        fox.call_service("/odometry/reset", 3, b"\x00\x01\x00\x00")  # no odometry node runs
-        assert "not available" in fox.pump_until(lambda: fox.service_failures.get(3))
+        from std_srvs.srv import Trigger
+
+        fox.call_service("/odometry/reset", 3, bytes(serialize_message(Trigger.Request())))
+        assert "not available" in fox.pump_until(lambda: fox.service_failures.get(3))  # no such node
+        fox.call_service("/simulator/pause", 4, b"\x00\x01")  # not a SetBool request
+        assert "deserialize" in fox.pump_until(lambda: fox.service_failures.get(4))
 
         goal = PoseStampedMsg(0, "odom", (1.5, -0.5, 0.0), (0.0, 0.0, 0.6, 0.8))
         fox.advertise(9, "/goal_pose", "geometry_msgs/msg/PoseStamped")
