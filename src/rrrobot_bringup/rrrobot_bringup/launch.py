@@ -357,9 +357,10 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recor
     r = functools.partial(names.resolve, namespace=namespace)
     # The nodes' own subscriptions (/clock: the controller's and the odometry's sim time),
     # plus the monitor's (/imu, /joint_commands and /clock only when recording).
-    needed_subscribers = {r(names.JOINT_STATES): 2, r(names.IMU): 1 + int(recording),
+    # The marker node reads joint_states and odom too, and its markers are recorded from t = 0.
+    needed_subscribers = {r(names.JOINT_STATES): 3, r(names.IMU): 1 + int(recording),
                           r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 2 + int(recording),
-                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1}
+                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 2}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1,
                          r(names.ROBOT_MARKERS): 1}
