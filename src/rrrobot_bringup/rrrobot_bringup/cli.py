@@ -14,6 +14,10 @@ from pathlib import Path
 
 from rrrobot_msgs_py.names import GAIT_NAMES, MODEL_NAMES
 
+VIEW_HOST = "127.0.0.1"
+VIEW_PORT = 8765
+"""Where rrrobot view serves by default: the Foxglove app's default address, this machine only."""
+
 PARAMETER_HELP = ("set a ROS parameter, e.g. -p kp:=3.0 or -p simulator.torque_limit:=0.5 "
                   "(repeatable; values are YAML)")
 
@@ -145,14 +149,20 @@ def cmd_launch(args: argparse.Namespace) -> int:
     print(f"rrrobot launch: {config.gait['gait']} on {config.simulator['model']}, {mode}"
           + (f", {args.duration:g} s of sim time" if args.duration else ", Ctrl-C to stop"), flush=True)
     log_dir = Path(args.log_dir) if args.log_dir else None
+    if args.view is not None:
+        if not 1 <= args.view <= 65535:
+            raise UsageError(f"--view takes a port 1..65535, got {args.view}")
+        print(f"  view                     ws://{VIEW_HOST}:{args.view} (layout {_layout_path()})",
+              flush=True)
     if args.record:
         with _bag_writer(args, Path(args.record), _run_metadata(config, "launch")) as bag:
             outcome = launch(config, duration=args.duration, realtime=args.realtime,
-                             namespace=namespace, progress=bar.update, log_dir=log_dir, bag=bag)
+                             namespace=namespace, progress=bar.update, log_dir=log_dir, bag=bag,
+                             view_port=args.view)
         args.record = bag.path
     else:
         outcome = launch(config, duration=args.duration, realtime=args.realtime, namespace=namespace,
-                         progress=bar.update, log_dir=log_dir)
+                         progress=bar.update, log_dir=log_dir, view_port=args.view)
     bar.close()
     print(f"stopped: {outcome.reason}")
     if outcome.result is None:
@@ -177,6 +187,12 @@ def cmd_launch(args: argparse.Namespace) -> int:
         print(f"nodes that failed: {failed or outcome.reason}", file=sys.stderr)
         return 1
     return 0
+
+
+def _layout_path() -> Path:
+    from rrrobot_bringup.view import LAYOUT
+
+    return LAYOUT
 
 
 def cmd_record(args: argparse.Namespace) -> int:
@@ -245,6 +261,19 @@ def cmd_info(args: argparse.Namespace) -> int:
     return 1 if reader.info.truncated and args.strict else 0
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.view import serve_bag, serve_live
+
+    if not 0 <= args.port <= 65535:
+        raise UsageError(f"--port must be 0..65535, got {args.port}")
+    namespace = f"/{args.namespace.strip('/')}" if args.namespace.strip("/") else ""
+    if args.bag:
+        serve_bag(args.bag, host=args.host, port=args.port, autoplay=args.play)
+    else:
+        serve_live(host=args.host, port=args.port, namespace=namespace)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rrrobot", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -282,6 +311,9 @@ def build_parser() -> argparse.ArgumentParser:
     lau.add_argument("--record", metavar="MCAP", help="record every topic of the stack to this bag")
     _add_bag_options(lau)
     lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")
+    lau.add_argument("--view", type=int, nargs="?", const=VIEW_PORT, metavar="PORT",
+                     help=f"also serve the stack to the Foxglove app on ws://{VIEW_HOST}:PORT "
+                          f"({VIEW_PORT}); with --realtime to watch it at the pace of the wall clock")
     lau.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
     lau.set_defaults(func=cmd_launch)
 
@@ -323,6 +355,17 @@ def build_parser() -> argparse.ArgumentParser:
     fig.add_argument("--quiet", "-q", action="store_true")
     fig.set_defaults(func=cmd_figures)
 
+    view = sub.add_parser("view", help="serve the live stack or a bag to the Foxglove app",
+                          description="A Foxglove WebSocket server (ros2msg schemas, CDR): the live "
+                                      "stack, or BAG with play, pause and seek. Open it in the "
+                                      "Foxglove app with the layout it prints.")
+    view.add_argument("bag", nargs="?", help="MCAP file to serve (default: bridge the live stack)")
+    view.add_argument("--host", default=VIEW_HOST, help=f"address to bind ({VIEW_HOST}; 0.0.0.0 for all)")
+    view.add_argument("--port", type=int, default=VIEW_PORT, help=f"port ({VIEW_PORT}; 0 picks a free one)")
+    view.add_argument("--namespace", default="", help="namespace of the stack to bridge (live)")
+    view.add_argument("--play", action="store_true", help="start playing the bag at once")
+    view.set_defaults(func=cmd_view)
+
     info = sub.add_parser("info", help="summarize a bag, like ros2 bag info")
     info.add_argument("bag", help="MCAP file or split bag directory")
     info.add_argument("--verbose", "-v", action="store_true", help="also list all run parameters")
@@ -355,12 +398,13 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _is_user_error(exc: Exception) -> bool:
     from rrrobot_bags import BagError
     from rrrobot_bringup.launch import LaunchError
+    from rrrobot_bringup.view import ViewError
     from rrrobot_gaits.gaits import GaitError
     from rrrobot_msgs_py.parameters import ParameterValueError
     from rrrobot_sim.parameters import ParameterError
 
     return isinstance(exc, UsageError | GaitError | BagError | ParameterValueError | ParameterError
-                      | LaunchError | OSError)
+                      | LaunchError | ViewError | OSError)
 
 
 if __name__ == "__main__":

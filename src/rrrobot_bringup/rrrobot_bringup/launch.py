@@ -37,6 +37,7 @@ from rrrobot_msgs_py.messages import (
     JointStateMsg,
     OdometryMsg,
 )
+from rrrobot_msgs_py.parameters import ROBOT_MARKERS
 
 
 class LaunchError(RuntimeError):
@@ -47,6 +48,7 @@ NODES = {
     "simulator": "rrrobot_sim.simulator_node",
     "gait_controller": "rrrobot_gaits.gait_node",
     "odometry": "rrrobot_estimator.odometry_node",
+    "robot_markers": "rrrobot_bringup.marker_node",
 }
 NANOSECONDS = 1_000_000_000
 SHUTDOWN_GRACE = 5.0
@@ -59,6 +61,8 @@ def node_parameters(config: RunConfig, realtime: bool) -> dict[str, dict[str, An
     sim["lockstep"] = not realtime
     sim["start_paused"] = True  # the launcher starts time once every subscriber is connected
     sim["initial_leg_angles"] = list(config.initial_legs())
+    # The markers draw the robot with the simulator's own dimensions.
+    values["robot_markers"] = {name: sim[name] for name in ROBOT_MARKERS if name in sim}
     return values
 
 
@@ -76,6 +80,11 @@ def node_command(node: str, params_file: Path, namespace: str) -> list[str]:
     if namespace:
         command += ["-r", f"__ns:={namespace}"]
     return command
+
+
+def view_command(port: int, namespace: str) -> list[str]:
+    command = [sys.executable, "-m", "rrrobot_bringup.cli", "view", "--port", str(port)]
+    return command + (["--namespace", namespace] if namespace else [])
 
 
 SAMPLE_LIMIT = 200_000
@@ -267,8 +276,10 @@ def launch(
     progress: Callable[[float, float], None] | None = None,
     log_dir: Path | None = None,
     bag: BagWriter | None = None,
+    view_port: int | None = None,
 ) -> LaunchOutcome:
-    """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary."""
+    """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary;
+    with ``view_port``, also ``rrrobot view`` on that port."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -289,12 +300,17 @@ def launch(
         stop = StopRequest()
         previous = (signal.signal(signal.SIGINT, stop), signal.signal(signal.SIGTERM, stop))
         try:
-            for node in ("odometry", "gait_controller", "simulator"):
+            for node in ("odometry", "gait_controller", "robot_markers", "simulator"):
                 log = (logs / f"{node}.log").open("wb")
                 # Own sessions keep a terminal's Ctrl-C from reaching the nodes before the
                 # launcher stops them in order; PARENT_ENV makes each die with the launcher.
                 processes[node] = subprocess.Popen(
                     node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
+                    env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
+            if view_port is not None:
+                log = (logs / "view.log").open("wb")
+                processes["view"] = subprocess.Popen(
+                    view_command(view_port, namespace), stdout=log, stderr=subprocess.STDOUT,
                     env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
             _start_when_connected(monitor, executor, namespace, bag is not None, processes, stop,
                                   ground_truth=config.simulator["model"] == "rolling")
@@ -349,13 +365,15 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recor
     r = functools.partial(names.resolve, namespace=namespace)
     # The nodes' own subscriptions (/clock: the controller's and the odometry's sim time),
     # plus the monitor's (/imu, /joint_commands and /clock only when recording).
-    needed_subscribers = {r(names.JOINT_STATES): 2, r(names.IMU): 1 + int(recording),
+    # The marker node reads joint_states and odom too, and its markers are recorded from t = 0.
+    needed_subscribers = {r(names.JOINT_STATES): 3, r(names.IMU): 1 + int(recording),
                           r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 2 + int(recording),
-                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1}
+                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 2}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
-                         r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1}
-    if ground_truth:  # the simulator's, and the monitor's subscription
-        needed_subscribers[r(names.GROUND_TRUTH)] = 1
+                         r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1,
+                         r(names.ROBOT_MARKERS): 1}
+    if ground_truth:  # the simulator's; the monitor's and the marker node's subscriptions
+        needed_subscribers[r(names.GROUND_TRUTH)] = 2
         needed_publishers[r(names.GROUND_TRUTH)] = 1
     deadline = time.monotonic() + CONNECT_TIMEOUT
     while not stop.requested:

@@ -24,7 +24,8 @@ from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
 from rrrobot_msgs_py.ros import message_class, qos_profile
 
 STACK_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS, names.GAIT,
-                names.LEG_TARGETS, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS)
+                names.LEG_TARGETS, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS,
+                names.GROUND_TRUTH, names.ROBOT_MARKERS)
 """What ``rrrobot launch --record`` and ``rrrobot record`` take by default."""
 
 
@@ -33,10 +34,17 @@ CLOCK_TYPE = names.TOPIC_TYPES[names.CLOCK]
 _STAMP_FIRST = names.STAMPED_TYPES | {CLOCK_TYPE}
 
 
+_STAMP_OF_FIRST_ELEMENT = frozenset({"visualization_msgs/msg/MarkerArray"})
+"""Arrays whose first element's header stamp (after the uint32 count) is the message's time."""
+
+
 def log_time_ns(type_name: str, data: bytes, clock: Callable[[], int]) -> int:
     """Sim time of a message: its header stamp, the clock value, or else ``clock()``."""
     if type_name in _STAMP_FIRST and len(data) >= 12:
         sec, nanosec = _STAMP.unpack_from(data, 4)
+        return int(sec * 1_000_000_000 + nanosec)
+    if type_name in _STAMP_OF_FIRST_ELEMENT and len(data) >= 16 and data[4:8] != b"\0\0\0\0":
+        sec, nanosec = _STAMP.unpack_from(data, 8)
         return int(sec * 1_000_000_000 + nanosec)
     return clock()
 
