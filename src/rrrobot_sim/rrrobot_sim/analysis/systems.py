@@ -1,0 +1,202 @@
+"""Control-affine form x_dot = f(x) + g1(x) tau1 + g2(x) tau2 of the models, one interface.
+
+Every model enters through the embedded form of its equations of motion, the one form the
+derivations provide:
+
+    q_dot = K(q) u,    M(q) u_dot = F(q, u, tau) = F0(q, u) + B(q) tau,
+
+with u independent speeds (u = q_dot and K = I for the fixed-base models, where
+F = Q - h(q, q_dot)). Then x = (q, u), f(x) = (K u, M^-1 F0) and g_i(x) = (0, M^-1 B e_i).
+:func:`embedded_system` turns symbolic M, F0, B, K into numeric fields that accept floats,
+arrays and dual numbers (so brackets of any depth are exact); a third model (``rolling``)
+plugs in by registering a builder in ``BUILDERS`` that calls it with its own derivation.
+
+Conserved quantities are part of the interface: a conserved function c(x) has
+dc . (f + g tau) = 0 for every tau, so its gradient annihilates every bracket and bounds the
+accessibility rank by n - (number of independent conserved quantities).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from rrrobot_sim.analysis import jets
+from rrrobot_sim.derive import fixed_base
+from rrrobot_sim.parameters import ParameterError, RobotParameters
+
+VectorField = Callable[[Sequence[Any]], list[Any]]
+"""x -> field(x), coordinate-ordered; x and the result are floats, arrays or duals."""
+
+
+@dataclass(frozen=True)
+class ConservedQuantity:
+    """A function of the state that every admissible motion keeps constant.
+
+    Attributes
+    ----------
+    name:
+        What it is, e.g. ``"p_yaw"``.
+    description:
+        Its physical meaning and why it is conserved.
+    value, gradient:
+        c(x) and dc/dx, coordinate-ordered.
+    """
+
+    name: str
+    description: str
+    value: Callable[[Sequence[Any]], Any]
+    gradient: VectorField
+
+
+@dataclass(frozen=True)
+class ControlAffineSystem:
+    """x_dot = drift(x) + sum_i inputs[i](x) tau_i, numeric.
+
+    Attributes
+    ----------
+    name:
+        The model's name.
+    state_names:
+        Names of the state coordinates (positions, then speeds).
+    drift, inputs:
+        f and (g1, g2).
+    conserved:
+        Quantities conserved for every input.
+    """
+
+    name: str
+    state_names: tuple[str, ...]
+    drift: VectorField
+    inputs: tuple[VectorField, ...]
+    conserved: tuple[ConservedQuantity, ...]
+
+    @property
+    def dimension(self) -> int:
+        return len(self.state_names)
+
+    def rest_state(self, positions: Sequence[float] | None = None) -> list[float]:
+        """The state at rest with the given positions (zeros by default)."""
+        n = self.dimension // 2
+        pos = [0.0] * n if positions is None else [float(v) for v in positions]
+        return [*pos, *([0.0] * n)]
+
+    def velocity(self, x: Sequence[Any], torques: Sequence[float]) -> list[Any]:
+        """x_dot at ``x`` for leg torques ``torques`` (N m)."""
+        rate = self.drift(x)
+        for field, tau in zip(self.inputs, torques, strict=True):
+            rate = [r + tau * gi for r, gi in zip(rate, field(x), strict=True)]
+        return rate
+
+
+def embedded_system(
+    name: str,
+    q: Sequence[sp.Symbol],
+    u: Sequence[sp.Symbol],
+    kinematics: sp.Matrix,
+    mass: sp.Matrix,
+    free_force: sp.Matrix,
+    input_matrix: sp.Matrix,
+    parameters: dict[sp.Symbol, float],
+    conserved: Sequence[tuple[str, str, sp.Expr]] = (),
+) -> ControlAffineSystem:
+    """Numeric control-affine fields from the embedded form q_dot = K u, M u_dot = F0 + B tau.
+
+    ``parameters`` substitutes numbers for the model's parameter symbols; ``conserved`` lists
+    (name, description, expression in q and u) of the model's conserved quantities.
+    """
+    state = [*q, *u]
+    n_q, n_u = len(q), len(u)
+
+    def numeric(expressions: sp.Matrix) -> Callable[..., list[Any]]:
+        return jets.lambdify(state, [e.subs(parameters) for e in expressions])
+
+    position_rates = numeric(kinematics * sp.Matrix(u))
+    mass_entries = numeric(mass)
+    force = numeric(free_force)
+    inputs = [numeric(input_matrix[:, i]) for i in range(input_matrix.shape[1])]
+
+    def mass_rows(x: Sequence[Any]) -> list[list[Any]]:
+        entries = mass_entries(*x)
+        return [entries[i * n_u:(i + 1) * n_u] for i in range(n_u)]
+
+    def drift(x: Sequence[Any]) -> list[Any]:
+        return [*position_rates(*x), *jets.solve(mass_rows(x), force(*x))]
+
+    def input_field(column: Callable[..., list[Any]]) -> VectorField:
+        def field(x: Sequence[Any]) -> list[Any]:
+            return [*([0.0] * n_q), *jets.solve(mass_rows(x), column(*x))]
+
+        return field
+
+    quantities = []
+    for quantity, description, expression in conserved:
+        value = jets.lambdify(state, [expression.subs(parameters)])
+        gradient = numeric(sp.Matrix([sp.diff(expression, s) for s in state]))
+        quantities.append(ConservedQuantity(
+            quantity, description,
+            lambda x, value=value: value(*x)[0],
+            lambda x, gradient=gradient: gradient(*x)))
+    return ControlAffineSystem(name, tuple(str(s) for s in state), drift,
+                               tuple(input_field(c) for c in inputs), tuple(quantities))
+
+
+def parameter_values(parameters: RobotParameters) -> dict[sp.Symbol, float]:
+    p = parameters
+    return dict(zip(fixed_base.PARAMETERS,
+                    (p.body_mass, p.leg_mass, p.leg_length, p.hip_offset), strict=True))
+
+
+@functools.cache
+def fixed_base_equations(with_roll: bool) -> tuple[list[sp.Symbol], list[sp.Symbol], sp.Matrix, sp.Matrix]:
+    """(q, q_dot, M, h) of ``roll_yaw`` or ``yaw``, derived once per process."""
+    return fixed_base.equations(with_roll)
+
+
+YAW_MOMENTUM = ("p_yaw", "angular momentum about the world z axis through B: yaw is cyclic "
+                "(T does not depend on it) and unactuated, so dT/d(yaw_rate) is conserved "
+                "(without yaw damping)")
+
+
+def _fixed_base(name: str, parameters: RobotParameters) -> ControlAffineSystem:
+    with_roll = name == "roll_yaw"
+    q, qd, mass, bias = fixed_base_equations(with_roll)
+    body = len(q) - 2
+    damping = ([parameters.roll_damping, parameters.yaw_damping] if with_roll
+               else [parameters.yaw_damping])
+    free_force = sp.Matrix([*(-c * r for c, r in zip(damping, qd, strict=False)), 0, 0]) - bias
+    input_matrix = sp.zeros(len(q), 2)
+    input_matrix[body, 0] = input_matrix[body + 1, 1] = 1
+    yaw_row = body - 1
+    conserved = []
+    if parameters.yaw_damping == 0.0:
+        conserved.append((*YAW_MOMENTUM, (mass[yaw_row, :] * sp.Matrix(qd))[0, 0]))
+    return embedded_system(name, q, qd, sp.eye(len(q)), mass, free_force, input_matrix,
+                           parameter_values(parameters), conserved)
+
+
+BUILDERS: dict[str, Callable[[str, RobotParameters], ControlAffineSystem]] = {
+    "yaw": _fixed_base,
+    "roll_yaw": _fixed_base,
+    # "rolling": the rolling model registers here, calling embedded_system with the
+    # (q, u, K, M, F0, B) of rrrobot_sim.derive.rolling; nothing else in the analysis changes.
+}
+
+
+@functools.cache
+def control_affine(name: str, parameters: RobotParameters | None = None) -> ControlAffineSystem:
+    """The control-affine system of model ``name`` (lambdified once per name and parameters)."""
+    if name not in BUILDERS:
+        raise ParameterError(f"no control-affine form for model {name!r}; "
+                             f"analysable models: {', '.join(BUILDERS)}")
+    return BUILDERS[name](name, parameters or RobotParameters())
+
+
+def evaluate(field: VectorField, x: Sequence[float]) -> np.ndarray:
+    """field(x) as a float array."""
+    return np.array([float(v) for v in field(list(x))])
