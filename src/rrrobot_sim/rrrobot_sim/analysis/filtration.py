@@ -157,3 +157,18 @@ def accessibility(system: ControlAffineSystem, x: Sequence[float], depth: int) -
     left, _, _ = np.linalg.svd(scaled)
     unreachable = left[:, ranks[-1].rank:].T
     return Accessibility(tuple(ranks), bound, saturation, unreachable)
+
+
+def condition_numbers(fields: Sequence[NamedField], states: np.ndarray) -> np.ndarray:
+    """sigma_max / sigma_min of the raw matrix [field(x) ...] at each row x of ``states``.
+
+    Raw, as the paper's Fig. 9 plots it: SI units (rad, rad/s), no column scaling; infinite
+    where the matrix drops rank. The fields are evaluated once on the whole batch.
+    """
+    columns = [np.broadcast_to(np.asarray(v, dtype=float), (states.shape[0],))
+               for f in fields for v in f.field(list(states.T))]
+    matrices = np.stack(columns, axis=-1).reshape(states.shape[0], len(fields), -1).transpose(0, 2, 1)
+    sigma = np.linalg.svd(matrices, compute_uv=False)
+    with np.errstate(divide="ignore"):
+        result: np.ndarray = np.where(sigma[:, -1] > 0, sigma[:, 0] / sigma[:, -1], np.inf)
+    return result

@@ -1,0 +1,217 @@
+"""``rrrobot analyze``'s findings as text: ranks, singular values, the paper's claims.
+
+Everything here is computed on the spot from the shared derivation; the paper's printed
+expressions appear only as the other side of a comparison.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import sympy as sp
+
+from rrrobot_sim.analysis import shape_space, yaw_claims
+from rrrobot_sim.analysis.filtration import (
+    RANK_TOLERANCE,
+    Accessibility,
+    NamedField,
+    accessibility,
+    field_matrix,
+    filtration_levels,
+    lie_bracket,
+)
+from rrrobot_sim.analysis.systems import ControlAffineSystem, control_affine
+from rrrobot_sim.parameters import ParameterError
+
+GENERIC_STATES = {
+    # A state with no symmetry: every leg angle and rate distinct and nonzero.
+    "yaw": (0.1, 0.7, -0.4, 0.3, 0.9, -1.3),
+    "roll_yaw": (0.05, 0.1, 0.7, -0.4, 0.2, 0.3, 0.9, -1.3),
+}
+DEFAULT_DEPTH = 4
+
+
+def parse_state(system: ControlAffineSystem, text: str | None) -> list[float]:
+    """A state from ``--at``: ``rest``, NAME=VALUE,... (others zero) or all values in order."""
+    if text is None:
+        return list(GENERIC_STATES[system.name])
+    if text.strip() == "rest":
+        return system.rest_state()
+    names = system.state_names
+    try:
+        if "=" in text:
+            state = dict.fromkeys(names, 0.0)
+            for item in text.split(","):
+                key, _, value = item.partition("=")
+                if key.strip() not in state:
+                    raise ParameterError(f"unknown state coordinate {key.strip()!r}; "
+                                         f"the {system.name} state is {', '.join(names)}")
+                state[key.strip()] = float(value)
+            values = [state[n] for n in names]
+        else:
+            values = [float(v) for v in text.split(",")]
+    except ValueError as exc:
+        raise ParameterError(f"bad state {text!r}: {exc}") from exc
+    if len(values) != len(names) or not all(math.isfinite(v) for v in values):
+        raise ParameterError(f"the {system.name} state needs {len(names)} finite values "
+                             f"({', '.join(names)}), got {text!r}")
+    return values
+
+
+def _ranks(result: Accessibility) -> list[str]:
+    lines = []
+    for level in result.ranks:
+        sigma = " ".join(f"{s:.2e}" for s in level.singular_values)
+        zero = ""
+        if level.zero_fields:
+            zero = (f"  (zero here: {', '.join(level.zero_fields)})" if len(level.zero_fields) <= 3
+                    else f"  ({len(level.zero_fields)} fields zero here)")
+        lines.append(f"    G{level.level}: rank {level.rank}   singular values {sigma}{zero}")
+    saturation = (f"reaches the bound {result.bound} at G{result.saturation}" if result.saturation
+                  else f"below the bound {result.bound} up to G{result.ranks[-1].level}")
+    lines.append(f"    {saturation}")
+    return lines
+
+
+def _unreachable(system: ControlAffineSystem, x: Sequence[float], result: Accessibility) -> list[str]:
+    lines = []
+    for row in result.unreachable:
+        terms = ", ".join(f"{c:+.3f} {n}" for c, n in zip(row, system.state_names, strict=True)
+                          if abs(c) > 5e-4)
+        lines.append(f"    normal to G{result.ranks[-1].level}: ({terms})")
+    for quantity in system.conserved:
+        gradient = np.array([float(v) for v in quantity.gradient(list(x))])
+        gradient /= np.linalg.norm(gradient)
+        outside = gradient - result.unreachable.T @ (result.unreachable @ gradient)
+        lines.append(f"    unit d{quantity.name} has {float(np.linalg.norm(outside)):.1e} outside that "
+                     f"normal space ({quantity.name}: {quantity.description})")
+    return lines
+
+
+def kinematic_brackets(system: ControlAffineSystem) -> list[NamedField]:
+    """X_i = [g_i, f] (G2) and their brackets [X1, X2] (G4), [X1, [X1, X2]] (G6),
+    [X2, [X1, [X1, X2]]] (G8): at rest they act as the shape-space fields d/dphi_i and their
+    brackets, a short path to the deep levels where the full filtration costs too much."""
+    f = system.drift
+    first, second = (lie_bracket(g, f) for g in system.inputs)
+    level4 = lie_bracket(first, second)
+    level6 = lie_bracket(first, level4)
+    level8 = lie_bracket(second, level6)
+    return [NamedField("[X1, X2] (G4)", level4), NamedField("[X1, [X1, X2]] (G6)", level6),
+            NamedField("[X2, [X1, [X1, X2]]] (G8)", level8)]
+
+
+def analyze(model: str, state_text: str | None = None, depth: int = DEFAULT_DEPTH) -> str:
+    """The full text report for ``model`` at the state ``state_text`` (see :func:`parse_state`)."""
+    if depth < 2:
+        raise ParameterError(f"--depth must be >= 2, got {depth}")
+    system = control_affine(model)
+    x = parse_state(system, state_text)
+    lines = [f"rrrobot analyze {model}: x = ({', '.join(system.state_names)})",
+             f"  rank tolerance: singular values of unit-length columns above {RANK_TOLERANCE:g} "
+             "x the largest",
+             f"  at x = ({', '.join(f'{v:g}' for v in x)}):"]
+    result = accessibility(system, x, depth)
+    lines += _ranks(result) + _unreachable(system, x, result)
+    n = system.dimension // 2
+    legs = tuple(x[n - 2:n])
+    for label, rest in ((f"at rest, legs at ({legs[0]:g}, {legs[1]:g})", system.rest_state([*x[:n - 2], *legs])),
+                        ("at rest, legs horizontal", system.rest_state())):
+        if label.startswith("at rest, legs at") and not any(x[n:]) and legs != (0.0, 0.0):
+            continue  # the state asked for is already at rest
+        lines.append(f"  {label}:")
+        rest_result = accessibility(system, rest, depth)
+        lines += _ranks(rest_result) + _unreachable(system, rest, rest_result)
+    lines.append("  shape-space brackets at rest, legs horizontal "
+                 "(X_i = [g_i, f]; component along each state direction):")
+    for bracket in kinematic_brackets(system):
+        value = field_matrix([bracket], system.rest_state())[:, 0]
+        lines.append(f"    {bracket.name}: " + ", ".join(
+            f"{n} {v:+.3e}" for n, v in zip(system.state_names, value, strict=True) if v != 0.0)
+            if np.any(value) else f"    {bracket.name}: zero")
+    if model == "yaw":
+        lines += yaw_report(system, x)
+    lines += shape_report(model)
+    return "\n".join(lines)
+
+
+def _pretty(expression: sp.Expr) -> str:
+    return str(expression).replace("body_mass", "m_m").replace("leg_mass", "m_l") \
+        .replace("leg_length", "l").replace("hip_offset", "b")
+
+
+def yaw_report(system: ControlAffineSystem, x: Sequence[float]) -> list[str]:
+    """The yaw model's claims of Sec. 2.2, one by one."""
+    checks = yaw_claims.symbolic_checks()
+    symbolic = yaw_claims.symbolic_yaw()
+    normal = symbolic.normal()
+    lines = ["  Sec. 2.2, claim by claim:",
+             f"    1. [g1, g2] == 0 identically (symbolic): {checks.inputs_commute}",
+             f"    N(x) = dp_yaw / (m_l b l) annihilates f, g1, g2 identically (symbolic): "
+             f"{checks.normal_annihilates_generators}; so it annihilates every bracket",
+             "    2. N(x), derived vs eq. (3) as printed:"]
+    for row in yaw_claims.compare_normals(normal, yaw_claims.paper_normal()):
+        verdict = "agrees" if row.agrees else f"differs by {_pretty(row.difference)}"
+        lines.append(f"       N{row.index} ({row.coordinate}): {_pretty(row.derived)}   [{verdict}]")
+    numeric_normal = np.array(sp.lambdify(symbolic.state, _numbers(normal))(*x), dtype=float).ravel()
+    printed = np.array(sp.lambdify(symbolic.state, _numbers(yaw_claims.paper_normal()))(*x),
+                       dtype=float).ravel()
+    levels = filtration_levels(system, 3)
+    g2 = field_matrix(levels[0] + levels[1], x)
+    g3_new = field_matrix(levels[2], x)
+
+    def worst(covector: np.ndarray, columns: np.ndarray) -> float:
+        norms = np.linalg.norm(columns, axis=0) * np.linalg.norm(covector)
+        keep = norms > 0
+        return float(np.max(np.abs(covector @ columns[:, keep]) / norms[keep]))
+
+    lines += [f"       at x: max |cos(N, v)| over the fields v of G2: derived {worst(numeric_normal, g2):.1e},"
+              f" printed eq. (3) {worst(printed, g2):.1e}",
+              f"    3. second-degree brackets (the {len(levels[2])} of G3) against N: max |cos| "
+              f"{worst(numeric_normal, g3_new):.1e} (so span G3 = span G2 where G2 has rank 5)",
+              "    4. N . x_dot = (1 / (m_l b l)) dp_yaw/dt = 0: row 1 of eq. (1), conservation of "
+              "the yaw angular momentum about B"]
+    horizontal = yaw_claims.at_legs_horizontal_and_rest(normal)
+    printed_rest = yaw_claims.paper_normal_legs_horizontal_at_rest()
+    lines += [f"    N at legs horizontal, at rest: N4 = {_pretty(sp.factor(horizontal[3]))}, the others 0;"
+              f" printed N4 = {_pretty(printed_rest[3])}, derived / printed = "
+              f"{_pretty(sp.simplify(horizontal[3] / printed_rest[3]))}; eq. (3) at this state gives "
+              f"the derived value: {sp.simplify(yaw_claims.at_legs_horizontal_and_rest(yaw_claims.paper_normal())[3] - horizontal[3]) == 0}"]
+    return lines
+
+
+def _numbers(expressions: sp.Matrix) -> sp.Matrix:
+    from rrrobot_sim.analysis.systems import parameter_values
+    from rrrobot_sim.parameters import RobotParameters
+
+    return expressions.subs(parameter_values(RobotParameters()))
+
+
+def shape_report(model: str) -> list[str]:
+    """Connection, curvature, Stokes against a simulated loop, and the best loops."""
+    from rrrobot_sim.models import Model
+    from rrrobot_sim.prescribed import integrate_prescribed_shape
+
+    conn = shape_space.connection(model)
+    legs, duration, kinks = shape_space.polygon_loop(shape_space.square(0.0, math.pi / 2))
+    simulated = integrate_prescribed_shape(Model(model), legs, duration, samples=3, breakpoints=kinks)
+    stokes = shape_space.curvature_integral(conn, (0.0, 0.0), (math.pi / 2, math.pi / 2))
+    lines = ["  shape space (connection at zero body momentum, roll = 0):",
+             "    " + ("exact: p_yaw is conserved, so a loop's net yaw is the curvature integral"
+                      if conn.exact else
+                      "locked-momentum approximation: p_roll is not conserved (dT/droll != 0)")]
+    for axis, name in enumerate(conn.body):
+        lines.append(f"    {name}: loop [0, pi/2]^2 (yaw_bracket): curvature integral "
+                     f"{stokes[axis] * 1e3:+.5f} mrad, simulated with the legs on the loop "
+                     f"{simulated.body[-1, axis] * 1e3:+.5f} mrad")
+    if conn.exact:
+        square = shape_space.best_square(conn, 0)
+        free, _ = shape_space.best_free_loop(conn, 0)
+        assert square.low is not None and square.high is not None
+        lines += [f"    best square [{square.low[0]:.2f}, {square.high[0]:.2f}] x "
+                  f"[{square.low[1]:.2f}, {square.high[1]:.2f}]: {square.net * 1e3:+.4f} mrad per cycle",
+                  f"    best loop of any shape (around one sign region of F): {free.net * 1e3:+.4f} mrad "
+                  "per cycle"]
+    return lines
