@@ -224,6 +224,18 @@ def cmd_figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_analyze(args: argparse.Namespace) -> int:
+    from rrrobot_sim.analysis.report import analyze
+
+    print(analyze(args.model, args.at, depth=args.depth))
+    if args.figure:
+        from rrrobot_bringup.analysis_figures import analysis_figures
+
+        for path in analysis_figures(Path(args.figure), args.model):
+            print(path)
+    return 0
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from rrrobot_bringup.bag_info import format_info
     from rrrobot_msgs_py.bag import BagReader
@@ -310,6 +322,18 @@ def build_parser() -> argparse.ArgumentParser:
     fig.add_argument("--out", default="figures", help="output directory (figures/)")
     fig.add_argument("--quiet", "-q", action="store_true")
     fig.set_defaults(func=cmd_figures)
+
+    ana = sub.add_parser("analyze", help="controllability analysis of a model (paper Sec. 2.2)",
+                         description="Lie brackets and the filtration G1, G2, ... of x_dot = f + g1 tau1 "
+                                     "+ g2 tau2: ranks and singular values at a state and at rest, the "
+                                     "conserved quantities, the paper's claims, the shape-space curvature.")
+    ana.add_argument("model", help="model to analyse (yaw, roll_yaw)")
+    ana.add_argument("--at", metavar="STATE",
+                     help="state: 'rest', NAME=VALUE,... (others 0, e.g. phi1=0.5,yaw_rate=0.1) or every "
+                          "value in order (positions, then rates); default: a generic state")
+    ana.add_argument("--depth", type=int, default=4, help="deepest level G_i computed (4)")
+    ana.add_argument("--figure", metavar="DIR", help="also write Fig. 9 and the curvature map into DIR")
+    ana.set_defaults(func=cmd_analyze)
 
     info = sub.add_parser("info", help="summarize a bag, like ros2 bag info")
     info.add_argument("bag", help="MCAP file")

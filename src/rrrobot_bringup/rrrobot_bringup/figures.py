@@ -1,4 +1,4 @@
-"""``rrrobot figures``: the paper's Figs. 10, 12, 13-17 and a result table, from this code.
+"""``rrrobot figures``: the paper's Figs. 9, 10, 12, 13-17, curvature maps and a result table.
 
 Every number comes from a closed-loop run (gait -> PD -> model), as in the paper, except
 Fig. 12 (inertias straight from M(q)) and the perfect-tracking column of the table
@@ -18,6 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from rrrobot_bringup.analysis_figures import analysis_figures
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.figures_rolling import DAMPING_CASES, ROLLING_GAITS, make_rolling_figures
 from rrrobot_bringup.offline import RunResult, default_duration, run_offline
@@ -157,6 +158,7 @@ def make_figures(out: Path, progress: Callable[[float, float], None] | None = No
     ]
     written.append(plot_run(runs[("translate", "roll_yaw")], out / "fig5_translate.png",
                             "Fig. 5 / Table 1: the translate sequence"))
+    written += analysis_figures(out)  # Fig. 9 and the curvature maps (Sec. 2.2)
     rows: list[dict[str, str | int | float]] = []
     lines = ["| gait | model | cycles | damping | net roll [mrad] | net yaw [mrad] | "
              "perfect tracking roll, yaw [mrad] | eq. (5) X, Y [mm] |", "|" + "---|" * 8]

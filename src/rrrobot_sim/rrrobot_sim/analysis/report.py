@@ -167,6 +167,14 @@ def yaw_report(system: ControlAffineSystem, x: Sequence[float]) -> list[str]:
         keep = norms > 0
         return float(np.max(np.abs(covector @ columns[:, keep]) / norms[keep]))
 
+    zero_momentum = list(x)
+    zero_momentum[3] = yaw_rate_at_zero_momentum(x)
+    from_rest = accessibility(system, zero_momentum, 3)
+    lines += ["    rank G2 = 5 holds exactly where p_yaw != 0: f's position part q_dot lies in the span "
+              "of M^-1 e_phi1, M^-1 e_phi2 (those of [g_i, f]) iff (M q_dot)_yaw = p_yaw = 0.",
+              "       same legs and leg rates, yaw_rate set for p_yaw = 0 (every motion from rest, "
+              "Fig. 9's included): " + ", ".join(f"G{r.level} rank {r.rank} (smallest singular value "
+                                                  f"{r.singular_values[-1]:.1e})" for r in from_rest.ranks)]
     lines += [f"       at x: max |cos(N, v)| over the fields v of G2: derived {worst(numeric_normal, g2):.1e},"
               f" printed eq. (3) {worst(printed, g2):.1e}",
               f"    3. second-degree brackets (the {len(levels[2])} of G3) against N: max |cos| "
@@ -180,6 +188,14 @@ def yaw_report(system: ControlAffineSystem, x: Sequence[float]) -> list[str]:
               f"{_pretty(sp.simplify(horizontal[3] / printed_rest[3]))}; eq. (3) at this state gives "
               f"the derived value: {sp.simplify(yaw_claims.at_legs_horizontal_and_rest(yaw_claims.paper_normal())[3] - horizontal[3]) == 0}"]
     return lines
+
+
+def yaw_rate_at_zero_momentum(x: Sequence[float]) -> float:
+    """The yaw rate for which p_yaw = m11 yaw_rate + m12 phi1_rate + m13 phi2_rate is 0 (yaw model)."""
+    from rrrobot_sim.models import Model
+
+    mass = Model("yaw").mass_matrix(x[:3])
+    return float(-(mass[0, 1] * x[4] + mass[0, 2] * x[5]) / mass[0, 0])
 
 
 def _numbers(expressions: sp.Matrix) -> sp.Matrix:
