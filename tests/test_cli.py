@@ -51,6 +51,9 @@ def test_simulate_writes_a_bag_and_prints_a_summary(tmp_path: Path) -> None:
     (["simulate", "-p", "warp:=9"], "unknown parameter"),
     (["simulate", "--params", "missing.yaml"], "cannot read params file"),
     (["info", "missing.mcap"], "no such bag file"),
+    (["analyze", "yaw", "--at", "phi9=1"], "unknown state coordinate"),
+    (["analyze", "roll_yaw", "--at", "1,2"], "needs 8 finite values"),
+    (["analyze", "rolling"], "analysable models: yaw, roll_yaw"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], reason: str) -> None:
     out = rrrobot(*args, cwd=tmp_path)
@@ -74,7 +77,7 @@ def test_info_reports_topics_and_parameters(tmp_path: Path) -> None:
 
 
 def test_every_command_has_help(tmp_path: Path) -> None:
-    for command in ("simulate", "launch", "record", "play", "info", "teleop", "figures"):
+    for command in ("simulate", "launch", "record", "play", "info", "teleop", "figures", "analyze"):
         out = rrrobot(command, "--help", cwd=tmp_path)
         assert out.returncode == 0 and "usage:" in out.stdout
 
@@ -86,13 +89,23 @@ def test_figures(tmp_path: Path) -> None:
     produced = {p.name for p in (tmp_path / "figs").iterdir()}
     for name in ("fig10_yaw_bracket.png", "fig12_inertias.png", "fig13_gait1_legs.png",
                  "fig14_gait1_attitude.png", "fig15_gait2_legs.png", "fig16_gait2_attitude.png",
-                 "fig17_gait3.png", "results.csv", "results.md", "rolling_gait3_paths.png",
+                 "fig17_gait3.png", "fig9_g2_condition.png", "curvature_yaw.png",
+                 "curvature_roll_yaw.png", "results.csv", "results.md", "rolling_gait3_paths.png",
                  "rolling_gait3_attitude.png", "rolling_results.csv", "rolling_results.md"):
         assert name in produced
     table = (tmp_path / "figs" / "results.md").read_text()
     assert "gait2_prime" in table and "gait3" in table
     rolling = (tmp_path / "figs" / "rolling_results.md").read_text()
     assert rolling.count("| gait3 | 80 |") == 3  # each damping case
+
+
+def test_analyze_prints_the_claims_and_writes_figures(tmp_path: Path) -> None:
+    out = rrrobot("analyze", "yaw", "--at", "phi1=0.5,phi1_rate=0.3,yaw_rate=0.1", "--figure", "figs",
+                  cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "G2: rank 5" in out.stdout and "[g1, g2] == 0 identically (symbolic): True" in out.stdout
+    assert "N2 (d/dphi1)" in out.stdout and "differs by" in out.stdout
+    assert {p.name for p in (tmp_path / "figs").iterdir()} == {"fig9_g2_condition.png", "curvature_yaw.png"}
 
 
 def test_record_refuses_bad_topic_names(tmp_path: Path) -> None:

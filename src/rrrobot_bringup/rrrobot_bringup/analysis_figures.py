@@ -17,7 +17,6 @@ from rrrobot_sim.analysis.filtration import condition_numbers, filtration_levels
 from rrrobot_sim.analysis.systems import control_affine
 from rrrobot_sim.models import Model
 
-
 MOMENTA = (0.0, 1e-4, 1e-3, 1e-2)
 """Yaw momenta of Fig. 9's curves, N m s: 0 is every motion that starts from rest."""
 

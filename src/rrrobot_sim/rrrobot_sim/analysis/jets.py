@@ -91,7 +91,8 @@ class Dual:
 
     def __pow__(self, exponent: float) -> Dual:
         if exponent == 2:
-            return self * self
+            square: Dual = self * self
+            return square
         return Dual(self.value**exponent, exponent * self.value ** (exponent - 1) * self.tangent,
                     self.level)
 

@@ -23,7 +23,9 @@ from rrrobot_sim.analysis.filtration import (
     lie_bracket,
 )
 from rrrobot_sim.analysis.systems import ControlAffineSystem, control_affine
+from rrrobot_sim.models import Model
 from rrrobot_sim.parameters import ParameterError
+from rrrobot_sim.prescribed import integrate_prescribed_shape
 
 GENERIC_STATES = {
     # A state with no symmetry: every leg angle and rate distinct and nonzero.
@@ -116,11 +118,11 @@ def analyze(model: str, state_text: str | None = None, depth: int = DEFAULT_DEPT
     result = accessibility(system, x, depth)
     lines += _ranks(result) + _unreachable(system, x, result)
     n = system.dimension // 2
-    legs = tuple(x[n - 2:n])
-    for label, rest in ((f"at rest, legs at ({legs[0]:g}, {legs[1]:g})", system.rest_state([*x[:n - 2], *legs])),
-                        ("at rest, legs horizontal", system.rest_state())):
-        if label.startswith("at rest, legs at") and not any(x[n:]) and legs != (0.0, 0.0):
-            continue  # the state asked for is already at rest
+    rest_states = {"at rest, legs horizontal": system.rest_state()}
+    if any(x[n:]) and any(x[n - 2:n]):
+        # The same pose at rest: rest is where the paper's rank claims change.
+        rest_states = {"at rest, same pose": system.rest_state(x[:n]), **rest_states}
+    for label, rest in rest_states.items():
         lines.append(f"  {label}:")
         rest_result = accessibility(system, rest, depth)
         lines += _ranks(rest_result) + _unreachable(system, rest, rest_result)
@@ -142,74 +144,53 @@ def _pretty(expression: sp.Expr) -> str:
         .replace("leg_length", "l").replace("hip_offset", "b")
 
 
+def _worst_cosine(covector: np.ndarray, columns: np.ndarray) -> float:
+    """max |cos(angle)| between ``covector`` and the nonzero columns."""
+    norms = np.linalg.norm(columns, axis=0) * np.linalg.norm(covector)
+    keep = norms > 0
+    return float(np.max(np.abs(covector @ columns[:, keep]) / norms[keep]))
+
+
 def yaw_report(system: ControlAffineSystem, x: Sequence[float]) -> list[str]:
     """The yaw model's claims of Sec. 2.2, one by one."""
     checks = yaw_claims.symbolic_checks()
-    symbolic = yaw_claims.symbolic_yaw()
-    normal = symbolic.normal()
+    normal = yaw_claims.symbolic_yaw().normal()
+    levels = filtration_levels(system, 3)
+    g2, g3_added = field_matrix(levels[0] + levels[1], x), field_matrix(levels[2], x)
+    derived_at_x = yaw_claims.numeric_normal()(x)
+    printed_at_x = yaw_claims.numeric_normal(printed=True)(x)
+    from_rest = accessibility(system, [*x[:3], yaw_claims.yaw_rate_at_zero_momentum(x), *x[4:]], 3)
     lines = ["  Sec. 2.2, claim by claim:",
              f"    1. [g1, g2] == 0 identically (symbolic): {checks.inputs_commute}",
-             f"    N(x) = dp_yaw / (m_l b l) annihilates f, g1, g2 identically (symbolic): "
+             "    2. rank G2 = 5 exactly where p_yaw != 0: the position part of f, q_dot, lies in the "
+             "span of those of [g1, f], [g2, f] (M^-1 e_phi1, M^-1 e_phi2) iff (M q_dot)_yaw = 0.",
+             "       Same legs and leg rates with p_yaw = 0 (every motion from rest, Fig. 9's too): "
+             + ", ".join(f"G{r.level} rank {r.rank}" for r in from_rest.ranks),
+             f"       N(x) = dp_yaw / (m_l b l) annihilates f, g1, g2 identically (symbolic): "
              f"{checks.normal_annihilates_generators}; so it annihilates every bracket",
-             "    2. N(x), derived vs eq. (3) as printed:"]
+             "       N(x), derived, against eq. (3) as printed:"]
     for row in yaw_claims.compare_normals(normal, yaw_claims.paper_normal()):
         verdict = "agrees" if row.agrees else f"differs by {_pretty(row.difference)}"
         lines.append(f"       N{row.index} ({row.coordinate}): {_pretty(row.derived)}   [{verdict}]")
-    numeric_normal = np.array(sp.lambdify(symbolic.state, _numbers(normal))(*x), dtype=float).ravel()
-    printed = np.array(sp.lambdify(symbolic.state, _numbers(yaw_claims.paper_normal()))(*x),
-                       dtype=float).ravel()
-    levels = filtration_levels(system, 3)
-    g2 = field_matrix(levels[0] + levels[1], x)
-    g3_new = field_matrix(levels[2], x)
-
-    def worst(covector: np.ndarray, columns: np.ndarray) -> float:
-        norms = np.linalg.norm(columns, axis=0) * np.linalg.norm(covector)
-        keep = norms > 0
-        return float(np.max(np.abs(covector @ columns[:, keep]) / norms[keep]))
-
-    zero_momentum = list(x)
-    zero_momentum[3] = yaw_rate_at_zero_momentum(x)
-    from_rest = accessibility(system, zero_momentum, 3)
-    lines += ["    rank G2 = 5 holds exactly where p_yaw != 0: f's position part q_dot lies in the span "
-              "of M^-1 e_phi1, M^-1 e_phi2 (those of [g_i, f]) iff (M q_dot)_yaw = p_yaw = 0.",
-              "       same legs and leg rates, yaw_rate set for p_yaw = 0 (every motion from rest, "
-              "Fig. 9's included): " + ", ".join(f"G{r.level} rank {r.rank} (smallest singular value "
-                                                  f"{r.singular_values[-1]:.1e})" for r in from_rest.ranks)]
-    lines += [f"       at x: max |cos(N, v)| over the fields v of G2: derived {worst(numeric_normal, g2):.1e},"
-              f" printed eq. (3) {worst(printed, g2):.1e}",
-              f"    3. second-degree brackets (the {len(levels[2])} of G3) against N: max |cos| "
-              f"{worst(numeric_normal, g3_new):.1e} (so span G3 = span G2 where G2 has rank 5)",
+    lines += [f"       at x, max |cos(N, v)| over the fields v of G2: derived "
+              f"{_worst_cosine(derived_at_x, g2):.1e}, printed {_worst_cosine(printed_at_x, g2):.1e}",
+              f"    3. the {len(levels[2])} second-degree brackets of G3 against N: max |cos| "
+              f"{_worst_cosine(derived_at_x, g3_added):.1e}; so span G3 = span G2 where G2 has "
+              "rank 5 (at p_yaw = 0, G3 adds the direction G2 lacks)",
               "    4. N . x_dot = (1 / (m_l b l)) dp_yaw/dt = 0: row 1 of eq. (1), conservation of "
               "the yaw angular momentum about B"]
     horizontal = yaw_claims.at_legs_horizontal_and_rest(normal)
     printed_rest = yaw_claims.paper_normal_legs_horizontal_at_rest()
-    lines += [f"    N at legs horizontal, at rest: N4 = {_pretty(sp.factor(horizontal[3]))}, the others 0;"
-              f" printed N4 = {_pretty(printed_rest[3])}, derived / printed = "
-              f"{_pretty(sp.simplify(horizontal[3] / printed_rest[3]))}; eq. (3) at this state gives "
-              f"the derived value: {sp.simplify(yaw_claims.at_legs_horizontal_and_rest(yaw_claims.paper_normal())[3] - horizontal[3]) == 0}"]
+    from_eq3 = yaw_claims.at_legs_horizontal_and_rest(yaw_claims.paper_normal())
+    lines += [f"    N at legs horizontal, at rest: N4 = {_pretty(sp.factor(horizontal[3]))}, the others 0",
+              f"       printed N4 = {_pretty(printed_rest[3])}: derived / printed = "
+              f"{_pretty(sp.simplify(horizontal[3] / printed_rest[3]))}; eq. (3) there gives the "
+              f"derived value: {sp.simplify(from_eq3[3] - horizontal[3]) == 0}"]
     return lines
-
-
-def yaw_rate_at_zero_momentum(x: Sequence[float]) -> float:
-    """The yaw rate for which p_yaw = m11 yaw_rate + m12 phi1_rate + m13 phi2_rate is 0 (yaw model)."""
-    from rrrobot_sim.models import Model
-
-    mass = Model("yaw").mass_matrix(x[:3])
-    return float(-(mass[0, 1] * x[4] + mass[0, 2] * x[5]) / mass[0, 0])
-
-
-def _numbers(expressions: sp.Matrix) -> sp.Matrix:
-    from rrrobot_sim.analysis.systems import parameter_values
-    from rrrobot_sim.parameters import RobotParameters
-
-    return expressions.subs(parameter_values(RobotParameters()))
 
 
 def shape_report(model: str) -> list[str]:
     """Connection, curvature, Stokes against a simulated loop, and the best loops."""
-    from rrrobot_sim.models import Model
-    from rrrobot_sim.prescribed import integrate_prescribed_shape
-
     conn = shape_space.connection(model)
     legs, duration, kinks = shape_space.polygon_loop(shape_space.square(0.0, math.pi / 2))
     simulated = integrate_prescribed_shape(Model(model), legs, duration, samples=3, breakpoints=kinks)

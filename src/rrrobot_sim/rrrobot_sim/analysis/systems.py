@@ -134,16 +134,24 @@ def embedded_system(
 
         return field
 
-    quantities = []
-    for quantity, description, expression in conserved:
-        value = jets.lambdify(state, [expression.subs(parameters)])
-        gradient = numeric(sp.Matrix([sp.diff(expression, s) for s in state]))
-        quantities.append(ConservedQuantity(
-            quantity, description,
-            lambda x, value=value: value(*x)[0],
-            lambda x, gradient=gradient: gradient(*x)))
+    quantities = [_conserved(state, quantity, description, expression.subs(parameters))
+                  for quantity, description, expression in conserved]
     return ControlAffineSystem(name, tuple(str(s) for s in state), drift,
                                tuple(input_field(c) for c in inputs), tuple(quantities))
+
+
+def _conserved(state: Sequence[sp.Symbol], name: str, description: str,
+               expression: sp.Expr) -> ConservedQuantity:
+    value = jets.lambdify(state, [expression])
+    gradient = jets.lambdify(state, [sp.diff(expression, s) for s in state])
+
+    def value_at(x: Sequence[Any]) -> Any:
+        return value(*x)[0]
+
+    def gradient_at(x: Sequence[Any]) -> list[Any]:
+        return gradient(*x)
+
+    return ConservedQuantity(name, description, value_at, gradient_at)
 
 
 def parameter_values(parameters: RobotParameters) -> dict[sp.Symbol, float]:

@@ -14,12 +14,16 @@ dynamics never come from them.
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import sympy as sp
 
-from rrrobot_sim.analysis.systems import fixed_base_equations
+from rrrobot_sim.analysis.systems import fixed_base_equations, parameter_values
 from rrrobot_sim.derive.fixed_base import b, l, m_l, m_m
+from rrrobot_sim.models import Model
+from rrrobot_sim.parameters import RobotParameters
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,25 @@ def symbolic_yaw() -> SymbolicYaw:
     return SymbolicYaw((*q, *qd), drift, (inputs[0], inputs[1]), momentum)
 
 
+@functools.cache
+def numeric_normal(printed: bool = False) -> Callable[[Sequence[float]], np.ndarray]:
+    """x -> N(x) at the default parameters: derived, or eq. (3) as printed."""
+    symbolic = symbolic_yaw()
+    normal = paper_normal() if printed else symbolic.normal()
+    function = sp.lambdify(symbolic.state, list(normal.subs(parameter_values(RobotParameters()))), "math")
+
+    def evaluate(x: Sequence[float]) -> np.ndarray:
+        return np.array(function(*x), dtype=float)
+
+    return evaluate
+
+
+def yaw_rate_at_zero_momentum(x: Sequence[float]) -> float:
+    """The yaw rate at which p_yaw = m11 yaw_rate + m12 phi1_rate + m13 phi2_rate is zero."""
+    mass = Model("yaw").mass_matrix(x[:3])
+    return float(-(mass[0, 1] * x[4] + mass[0, 2] * x[5]) / mass[0, 0])
+
+
 def paper_normal() -> sp.Matrix:
     """Eq. (3) as printed, with its m_1 read as m_l (the paper has no other m_1)."""
     _yaw, phi1, phi2, yaw_rate, phi1_rate, phi2_rate = symbolic_yaw().state
@@ -95,7 +118,7 @@ class EntryComparison:
 
     @property
     def agrees(self) -> bool:
-        return self.difference == 0
+        return bool(self.difference == 0)
 
 
 def compare_normals(derived: sp.Matrix, printed: sp.Matrix) -> list[EntryComparison]:
@@ -137,4 +160,4 @@ def symbolic_checks() -> SymbolicChecks:
     normal = system.normal()
     products = [sp.simplify(sp.expand_trig(normal.dot(v)))
                 for v in (system.drift, g1, g2)]
-    return SymbolicChecks(all(e == 0 for e in commutator), all(e == 0 for e in products))
+    return SymbolicChecks(bool(all(e == 0 for e in commutator)), bool(all(e == 0 for e in products)))
