@@ -258,6 +258,22 @@ def test_roll_yaw_connection_is_right_for_one_move() -> None:
     np.testing.assert_allclose(run.body[-1], predicted, rtol=2e-3)
 
 
+def test_roll_yaw_net_roll_depends_on_timing_not_only_on_the_path() -> None:
+    """No connection can give roll_yaw's net roll: the same square with quintic instead of cubic
+    moves ends at another roll (p_roll is not conserved), while the yaw model's net yaw is the same."""
+    def first_body_coordinate(model: str, profile: shape_space.Profile) -> float:
+        legs, duration, kinks = shape_space.polygon_loop(shape_space.square(0.0, math.pi / 2),
+                                                         profile=profile)
+        run = integrate_prescribed_shape(Model(model), legs, duration, samples=3, breakpoints=kinks)
+        return float(run.body[-1, 0])
+
+    cubic = first_body_coordinate("roll_yaw", shape_space.cubic_profile)
+    quintic = first_body_coordinate("roll_yaw", shape_space.quintic_profile)
+    assert abs(quintic - cubic) > 0.2 * abs(cubic)  # 0.218 vs 0.308 mrad
+    assert first_body_coordinate("yaw", shape_space.cubic_profile) == pytest.approx(
+        first_body_coordinate("yaw", shape_space.quintic_profile), rel=1e-8)
+
+
 def test_best_loops() -> None:
     """The best square is [0, 1.91]^2 (the docs' line-integral optimum of 0 <-> a squares),
     and the free-form optimum, the triangle phi1 + phi2 < pi in the first quadrant, beats it."""

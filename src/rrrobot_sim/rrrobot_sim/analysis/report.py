@@ -203,7 +203,14 @@ def shape_report(model: str) -> list[str]:
         lines.append(f"    {name}: loop [0, pi/2]^2 (yaw_bracket): curvature integral "
                      f"{stokes[axis] * 1e3:+.5f} mrad, simulated with the legs on the loop "
                      f"{simulated.body[-1, axis] * 1e3:+.5f} mrad")
-    if conn.exact:
+    if not conn.exact:
+        legs, duration, kinks = shape_space.polygon_loop(shape_space.square(0.0, math.pi / 2),
+                                                         profile=shape_space.quintic_profile)
+        other = integrate_prescribed_shape(Model(model), legs, duration, samples=3, breakpoints=kinks)
+        lines.append("    the same loop with quintic instead of cubic moves: " + ", ".join(
+            f"{name} {other.body[-1, axis] * 1e3:+.5f} mrad" for axis, name in enumerate(conn.body))
+            + ": the path alone does not fix roll, so no connection gives it")
+    else:
         square = shape_space.best_square(conn, 0)
         free, _ = shape_space.best_free_loop(conn, 0)
         assert square.low is not None and square.high is not None

@@ -120,12 +120,27 @@ def curvature_integral(conn: Connection, low: Sequence[float], high: Sequence[fl
     return result
 
 
-def polygon_loop(vertices: Sequence[tuple[float, float]], move_time: float = 1.0
-                 ) -> tuple[LegTrajectory, float, tuple[float, ...]]:
+Profile = Callable[[float], tuple[float, float, float]]
+"""u in [0, 1] -> (s, ds/du, d2s/du2) of a rest-to-rest move from s = 0 to s = 1."""
+
+
+def cubic_profile(u: float) -> tuple[float, float, float]:
+    """s = 3u^2 - 2u^3: the square gaits' moves."""
+    return 3 * u**2 - 2 * u**3, 6 * u - 6 * u**2, 6 - 12 * u
+
+
+def quintic_profile(u: float) -> tuple[float, float, float]:
+    """s = 10u^3 - 15u^4 + 6u^5: the same path with another timing (zero end accelerations too)."""
+    return (10 * u**3 - 15 * u**4 + 6 * u**5, 30 * u**2 - 60 * u**3 + 30 * u**4,
+            60 * u - 180 * u**2 + 120 * u**3)
+
+
+def polygon_loop(vertices: Sequence[tuple[float, float]], move_time: float = 1.0,
+                 profile: Profile = cubic_profile) -> tuple[LegTrajectory, float, tuple[float, ...]]:
     """Legs visiting ``vertices`` in order and back to the first, one straight move each.
 
-    Each move follows the rest-to-rest cubic s(t) = 3t^2 - 2t^3 (the timing does not change
-    the yaw model's net yaw; only the path does). Returns (trajectory, duration, breakpoints).
+    Each move follows ``profile`` in ``move_time`` seconds (the yaw model's net yaw depends on
+    the path only; roll_yaw's net roll does not). Returns (trajectory, duration, breakpoints).
     """
     corners = [np.asarray(v, dtype=float) for v in vertices]
     edges = list(zip(corners, corners[1:] + corners[:1], strict=True))
@@ -133,10 +148,9 @@ def polygon_loop(vertices: Sequence[tuple[float, float]], move_time: float = 1.0
     def legs(t: float) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]]:
         k = min(int(t / move_time), len(edges) - 1)
         start, end = edges[k]
-        u = min(max(t / move_time - k, 0.0), 1.0)
-        s, ds, dds = 3 * u**2 - 2 * u**3, (6 * u - 6 * u**2) / move_time, (6 - 12 * u) / move_time**2
+        s, ds, dds = profile(min(max(t / move_time - k, 0.0), 1.0))
         delta = end - start
-        pos, vel, acc = start + s * delta, ds * delta, dds * delta
+        pos, vel, acc = start + s * delta, ds / move_time * delta, dds / move_time**2 * delta
         return (pos[0], pos[1]), (vel[0], vel[1]), (acc[0], acc[1])
 
     duration = move_time * len(edges)
