@@ -231,6 +231,19 @@ def test_roll_yaw_accessibility_and_what_stays_out_of_reach() -> None:
     assert ranks("roll_yaw", system.rest_state([0.0, 0.0, 0.7, -0.4]), 4) == [2, 4, 5, 7]
 
 
+@pytest.mark.parametrize("model_name", MODELS)
+def test_yaw_damping_moves_the_conserved_quantity_not_the_rank(model_name: str) -> None:
+    """With yaw damping c, p_yaw decays but p_yaw + c yaw stays: still one direction out of reach."""
+    system = control_affine(model_name, RobotParameters(roll_damping=0.5, yaw_damping=0.5))
+    x = random_states(model_name, 1, seed=3)[0]
+    result = accessibility(system, x, 4)
+    assert result.saturation is not None and result.ranks[-1].rank == system.dimension - 1
+    gradient = np.array(system.conserved[0].gradient(x), dtype=float)
+    assert abs(gradient[system.state_names.index("yaw")]) == pytest.approx(0.5)
+    gradient /= np.linalg.norm(gradient)
+    assert abs(abs(float(result.unreachable[0] @ gradient)) - 1.0) < 1e-10
+
+
 # -- shape space -------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("low, high", [((0.0, 0.0), (math.pi / 2, math.pi / 2)),

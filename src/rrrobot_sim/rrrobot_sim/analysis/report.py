@@ -87,7 +87,7 @@ def _unreachable(system: ControlAffineSystem, x: Sequence[float], result: Access
         gradient = np.array([float(v) for v in quantity.gradient(list(x))])
         gradient /= np.linalg.norm(gradient)
         outside = gradient - result.unreachable.T @ (result.unreachable @ gradient)
-        lines.append(f"    unit d{quantity.name} has {float(np.linalg.norm(outside)):.1e} outside that "
+        lines.append(f"    unit d({quantity.name}) has {float(np.linalg.norm(outside)):.1e} outside that "
                      f"normal space ({quantity.name}: {quantity.description})")
     return lines
 

@@ -166,9 +166,9 @@ def fixed_base_equations(with_roll: bool) -> tuple[list[sp.Symbol], list[sp.Symb
     return fixed_base.equations(with_roll)
 
 
-YAW_MOMENTUM = ("p_yaw", "angular momentum about the world z axis through B: yaw is cyclic "
-                "(T does not depend on it) and unactuated, so dT/d(yaw_rate) is conserved "
-                "(without yaw damping)")
+YAW_MOMENTUM = ("p_yaw + c_yaw yaw", "yaw angular momentum about B (dT/d(yaw_rate)) plus the yaw damping "
+                "times yaw: yaw is cyclic (T does not depend on it) and unactuated, so dp_yaw/dt is the "
+                "damping torque -c_yaw yaw_rate alone (p_yaw itself without damping)")
 
 
 def _fixed_base(name: str, parameters: RobotParameters) -> ControlAffineSystem:
@@ -181,9 +181,8 @@ def _fixed_base(name: str, parameters: RobotParameters) -> ControlAffineSystem:
     input_matrix = sp.zeros(len(q), 2)
     input_matrix[body, 0] = input_matrix[body + 1, 1] = 1
     yaw_row = body - 1
-    conserved = []
-    if parameters.yaw_damping == 0.0:
-        conserved.append((*YAW_MOMENTUM, (mass[yaw_row, :] * sp.Matrix(qd))[0, 0]))
+    momentum = (mass[yaw_row, :] * sp.Matrix(qd))[0, 0] + parameters.yaw_damping * q[yaw_row]
+    conserved = [(*YAW_MOMENTUM, momentum)]
     return embedded_system(name, q, qd, sp.eye(len(q)), mass, free_force, input_matrix,
                            parameter_values(parameters), conserved)
 
