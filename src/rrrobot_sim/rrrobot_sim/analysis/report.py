@@ -88,7 +88,7 @@ def _unreachable(system: ControlAffineSystem, x: Sequence[float], result: Access
         gradient /= np.linalg.norm(gradient)
         outside = gradient - result.unreachable.T @ (result.unreachable @ gradient)
         lines.append(f"    unit d({quantity.name}) has {float(np.linalg.norm(outside)):.1e} outside that "
-                     f"normal space ({quantity.name}: {quantity.description})")
+                     "normal space")
     return lines
 
 
@@ -114,6 +114,7 @@ def analyze(model: str, state_text: str | None = None, depth: int = DEFAULT_DEPT
     lines = [f"rrrobot analyze {model}: x = ({', '.join(system.state_names)})",
              f"  rank tolerance: singular values of unit-length columns above {RANK_TOLERANCE:g} "
              "x the largest",
+             *(f"  conserved: {c.name}, {c.description}" for c in system.conserved),
              f"  at x = ({', '.join(f'{v:g}' for v in x)}):"]
     result = accessibility(system, x, depth)
     lines += _ranks(result) + _unreachable(system, x, result)
