@@ -61,10 +61,16 @@ def test_embedded_path_brackets_equal_symbolic_brackets() -> None:
 
 # -- brackets against the simulator's own flows ------------------------------------------------
 
+UNLIMITED_DRIVE = (1e9, 1e12, 0.0, 0.0, 1.0)
+"""rk4_steps' motor arguments (torque limit, no-load speed, damping, Coulomb friction, its
+smoothing) for a drive that delivers the torque as commanded: the pure flow of f + g tau."""
+
+
 def flow(model: Model, x: Sequence[float], torques: tuple[float, float], duration: float) -> list[float]:
     """x after ``duration`` (negative: backwards) of x_dot = f + g1 tau1 + g2 tau2, by the
     simulator's RK4 in 20 substeps (its error, ~(h/20)^4 h, is far below the h^3 terms tested)."""
-    return list(model.rk4_steps(list(x), torques[0], torques[1], duration / 20, 20))
+    state, _, _ = model.rk4_steps(list(x), torques[0], torques[1], duration / 20, 20, *UNLIMITED_DRIVE)
+    return list(state)
 
 
 def commutator(model: Model, x: Sequence[float], first: tuple[float, float],
@@ -156,7 +162,7 @@ def test_derived_normal_annihilates_g2_and_g3_and_the_printed_one_does_not() -> 
 def test_normal_times_state_rate_is_zero_along_simulated_runs_with_torques() -> None:
     """N(x) . x_dot = 0 with x_dot from the simulator's generated code (not the analysis's)."""
     model = Model("yaw")
-    sim = Simulation(model, torque_limit=5.0, initial_legs=(0.3, -0.2))
+    sim = Simulation(model, initial_legs=(0.3, -0.2))
     normal = yaw_claims.numeric_normal()
     momentum = []
     for k in range(400):
@@ -164,7 +170,7 @@ def test_normal_times_state_rate_is_zero_along_simulated_runs_with_torques() -> 
         torques = (0.02 * math.sin(3 * t) + 0.01, -0.015 * math.cos(5 * t))
         state = sim.advance(torques, 5_000_000)
         x = [*state.q, *state.qd]
-        rate = np.array([*state.qd, *model.acceleration(state.q, state.qd, *torques)])
+        rate = np.array([*state.qd, *model.acceleration(state.q, state.qd, *state.effort)])
         n = normal(x)
         assert abs(n @ rate) < 1e-12 * np.linalg.norm(n) * np.linalg.norm(rate)
         momentum.append(model.yaw_momentum(state.q, state.qd))
