@@ -227,7 +227,7 @@ def cmd_figures(args: argparse.Namespace) -> int:
 def cmd_analyze(args: argparse.Namespace) -> int:
     from rrrobot_sim.analysis.report import analyze
 
-    print(analyze(args.model, args.at, depth=args.depth))
+    print(analyze(args.model, args.at, depth=args.depth))  # None: the report's default depth
     if args.figure:
         from rrrobot_bringup.analysis_figures import analysis_figures
 
@@ -331,7 +331,7 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("--at", metavar="STATE",
                      help="state: 'rest', NAME=VALUE,... (others 0, e.g. phi1=0.5,yaw_rate=0.1) or every "
                           "value in order (positions, then rates); default: a generic state")
-    ana.add_argument("--depth", type=int, default=4, help="deepest level G_i computed (4)")
+    ana.add_argument("--depth", type=int, help="deepest level G_i computed (default 4)")
     ana.add_argument("--figure", metavar="DIR", help="also write Fig. 9 and the curvature map into DIR")
     ana.set_defaults(func=cmd_analyze)
 

@@ -105,8 +105,10 @@ def kinematic_brackets(system: ControlAffineSystem) -> list[NamedField]:
             NamedField("[X2, [X1, [X1, X2]]] (G8)", level8)]
 
 
-def analyze(model: str, state_text: str | None = None, depth: int = DEFAULT_DEPTH) -> str:
-    """The full text report for ``model`` at the state ``state_text`` (see :func:`parse_state`)."""
+def analyze(model: str, state_text: str | None = None, depth: int | None = None) -> str:
+    """The full text report for ``model`` at the state ``state_text`` (see :func:`parse_state`),
+    with the filtration up to G_depth (``DEFAULT_DEPTH`` if None)."""
+    depth = DEFAULT_DEPTH if depth is None else depth
     if depth < 2:
         raise ParameterError(f"--depth must be >= 2, got {depth}")
     system = control_affine(model)
@@ -118,7 +120,7 @@ def analyze(model: str, state_text: str | None = None, depth: int = DEFAULT_DEPT
              f"  at x = ({', '.join(f'{v:g}' for v in x)}):"]
     result = accessibility(system, x, depth)
     lines += _ranks(result) + _unreachable(system, x, result)
-    n = system.dimension // 2
+    n = system.position_count
     rest_states = {"at rest, legs horizontal": system.rest_state()}
     if any(x[n:]) and any(x[n - 2:n]):
         # The same pose at rest: rest is where the paper's rank claims change.
@@ -136,7 +138,8 @@ def analyze(model: str, state_text: str | None = None, depth: int = DEFAULT_DEPT
             if np.any(value) else f"    {bracket.name}: zero")
     if model == "yaw":
         lines += yaw_report(system, x)
-    lines += shape_report(model)
+    if model in shape_space.FIXED_BASE_MODELS:
+        lines += shape_report(model)
     return "\n".join(lines)
 
 

@@ -36,10 +36,12 @@ from numpy.typing import NDArray
 from scipy import ndimage
 
 from rrrobot_sim.analysis.systems import fixed_base_equations, parameter_values
-from rrrobot_sim.parameters import RobotParameters
+from rrrobot_sim.parameters import ParameterError, RobotParameters
 from rrrobot_sim.prescribed import LegTrajectory
 
 FloatArray = NDArray[np.float64]
+FIXED_BASE_MODELS = ("yaw", "roll_yaw")
+"""The models with a shape-space picture: the body pinned at B, no gravity."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -82,6 +84,9 @@ class Connection:
 @functools.cache
 def connection(model: str, parameters: RobotParameters | None = None) -> Connection:
     """The locked-momentum connection and its curvature for ``yaw`` or ``roll_yaw``."""
+    if model not in FIXED_BASE_MODELS:
+        raise ParameterError(f"no shape-space connection for model {model!r}; "
+                             f"fixed-base models: {', '.join(FIXED_BASE_MODELS)}")
     with_roll = model == "roll_yaw"
     q, _qd, mass, _bias = fixed_base_equations(with_roll)
     body = len(q) - 2

@@ -64,6 +64,8 @@ class ControlAffineSystem:
         The model's name.
     state_names:
         Names of the state coordinates (positions, then speeds).
+    position_count:
+        How many of them are positions (q); the rest are speeds (u).
     drift, inputs:
         f and (g1, g2).
     conserved:
@@ -72,6 +74,7 @@ class ControlAffineSystem:
 
     name: str
     state_names: tuple[str, ...]
+    position_count: int
     drift: VectorField
     inputs: tuple[VectorField, ...]
     conserved: tuple[ConservedQuantity, ...]
@@ -82,16 +85,9 @@ class ControlAffineSystem:
 
     def rest_state(self, positions: Sequence[float] | None = None) -> list[float]:
         """The state at rest with the given positions (zeros by default)."""
-        n = self.dimension // 2
+        n = self.position_count
         pos = [0.0] * n if positions is None else [float(v) for v in positions]
-        return [*pos, *([0.0] * n)]
-
-    def velocity(self, x: Sequence[Any], torques: Sequence[float]) -> list[Any]:
-        """x_dot at ``x`` for leg torques ``torques`` (N m)."""
-        rate = self.drift(x)
-        for field, tau in zip(self.inputs, torques, strict=True):
-            rate = [r + tau * gi for r, gi in zip(rate, field(x), strict=True)]
-        return rate
+        return [*pos, *([0.0] * (self.dimension - n))]
 
 
 def embedded_system(
@@ -136,7 +132,7 @@ def embedded_system(
 
     quantities = [_conserved(state, quantity, description, expression.subs(parameters))
                   for quantity, description, expression in conserved]
-    return ControlAffineSystem(name, tuple(str(s) for s in state), drift,
+    return ControlAffineSystem(name, tuple(str(s) for s in state), n_q, drift,
                                tuple(input_field(c) for c in inputs), tuple(quantities))
 
 
