@@ -214,7 +214,9 @@ def test_yaw_rank_claims() -> None:
     for x in random_states("yaw", 5):
         assert ranks("yaw", x, 3) == [3, 5]  # saturates at G2 (p_yaw != 0 at random states)
     system = control_affine("yaw")
-    assert ranks("yaw", system.rest_state([0.0, 0.7, -0.4]), 4) == [2, 4, 4, 5]
+    at_rest = accessibility(system, system.rest_state([0.0, 0.7, -0.4]), 4)
+    assert [r.rank for r in at_rest.ranks] == [2, 4, 4, 5]
+    assert at_rest.first_level_spanning(system.state_names.index("yaw")) == 4  # net yaw from rest
     # Zero yaw momentum (every motion from rest): G2 has rank 4 even while the legs move.
     assert ranks("yaw", yaw_state_with_momentum((0.7, -0.4), (0.9, -1.3), 0.0), 3) == [3, 4, 5]
     assert ranks("yaw", yaw_state_with_momentum((0.7, -0.4), (0.9, -1.3), 1e-3), 2) == [3, 5]

@@ -90,22 +90,28 @@ class LevelRank:
         Of the unit-scaled nonzero columns, descending.
     zero_fields:
         Names of the fields that vanish at this state.
+    axis_residuals:
+        Per state coordinate, the distance of its unit direction from the span (0: reachable
+        to first order along this level's fields).
     """
 
     level: int
     rank: int
     singular_values: tuple[float, ...]
     zero_fields: tuple[str, ...]
+    axis_residuals: tuple[float, ...]
 
 
-def numerical_rank(columns: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
-    """(rank, singular values, mask of nonzero columns) of unit-scaled columns."""
+def numerical_rank(columns: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    """(rank, singular values, mask of nonzero columns, orthonormal basis of the span as
+    columns) of the unit-scaled columns."""
     norms = np.linalg.norm(columns, axis=0)
     nonzero = norms > ZERO_FIELD * max(float(norms.max()), np.finfo(float).tiny)
     if not nonzero.any():
-        return 0, np.zeros(0), nonzero
-    sigma = np.linalg.svd(columns[:, nonzero] / norms[nonzero], compute_uv=False)
-    return int(np.sum(sigma > RANK_TOLERANCE * sigma[0])), sigma, nonzero
+        return 0, np.zeros(0), nonzero, np.zeros((columns.shape[0], 0))
+    left, sigma, _ = np.linalg.svd(columns[:, nonzero] / norms[nonzero], full_matrices=False)
+    rank = int(np.sum(sigma > RANK_TOLERANCE * sigma[0]))
+    return rank, sigma, nonzero, left[:, :rank]
 
 
 def field_matrix(fields: Sequence[NamedField], x: Sequence[float]) -> np.ndarray:
@@ -134,6 +140,10 @@ class Accessibility:
     saturation: int | None
     unreachable: np.ndarray
 
+    def first_level_spanning(self, axis: int, tolerance: float = 1e-9) -> int | None:
+        """The first level whose span holds the unit direction of state coordinate ``axis``."""
+        return next((r.level for r in self.ranks if r.axis_residuals[axis] < tolerance), None)
+
 
 def accessibility(system: ControlAffineSystem, x: Sequence[float], depth: int) -> Accessibility:
     """Ranks of G1 .. G_depth at ``x``; stops early once the conservation bound is reached."""
@@ -147,12 +157,16 @@ def accessibility(system: ControlAffineSystem, x: Sequence[float], depth: int) -
         columns.append(field_matrix(fields, x))
         names += [f.name for f in fields]
         matrix = np.hstack(columns)
-        rank, sigma, nonzero = numerical_rank(matrix)
+        rank, sigma, nonzero, basis = numerical_rank(matrix)
         zero = tuple(n for n, keep in zip(names, nonzero, strict=True) if not keep)
-        ranks.append(LevelRank(level, rank, tuple(float(s) for s in sigma), zero))
+        axes = np.eye(system.dimension)
+        residuals = np.linalg.norm(axes - basis @ (basis.T @ axes), axis=0)
+        ranks.append(LevelRank(level, rank, tuple(float(s) for s in sigma), zero,
+                               tuple(float(r) for r in residuals)))
         if rank >= bound:
             saturation = level
             break
+    # The normal space: the complement of the last span, from a full SVD of the same columns.
     scaled = matrix[:, nonzero] / np.linalg.norm(matrix[:, nonzero], axis=0)
     left, _, _ = np.linalg.svd(scaled)
     unreachable = left[:, ranks[-1].rank:].T

@@ -77,6 +77,16 @@ def _ranks(result: Accessibility) -> list[str]:
     return lines
 
 
+def _body_reach(system: ControlAffineSystem, result: Accessibility) -> str:
+    """From which level each body coordinate's own direction (every other state coordinate
+    fixed: a net body motion) lies in the span. The legs are the last two coordinates."""
+    reach = []
+    for axis, name in enumerate(system.state_names[:system.position_count - 2]):
+        level = result.first_level_spanning(axis)
+        reach.append(f"{name} G{level}" if level else f"{name} not by G{result.ranks[-1].level}")
+    return "    body directions (the others fixed) in the span from: " + ", ".join(reach)
+
+
 def _unreachable(system: ControlAffineSystem, x: Sequence[float], result: Accessibility) -> list[str]:
     lines = []
     for row in result.unreachable:
@@ -119,7 +129,7 @@ def analyze(model: str, state_text: str | None = None, depth: int | None = None)
              *(f"  conserved: {c.name}, {c.description}" for c in system.conserved),
              f"  at x = ({', '.join(f'{v:g}' for v in x)}):"]
     result = accessibility(system, x, depth)
-    lines += _ranks(result) + _unreachable(system, x, result)
+    lines += [*_ranks(result), _body_reach(system, result), *_unreachable(system, x, result)]
     n = system.position_count
     rest_states = {"at rest, legs horizontal": system.rest_state()}
     if any(x[n:]) and any(x[n - 2:n]):
@@ -128,7 +138,8 @@ def analyze(model: str, state_text: str | None = None, depth: int | None = None)
     for label, rest in rest_states.items():
         lines.append(f"  {label}:")
         rest_result = accessibility(system, rest, depth)
-        lines += _ranks(rest_result) + _unreachable(system, rest, rest_result)
+        lines += [*_ranks(rest_result), _body_reach(system, rest_result),
+                  *_unreachable(system, rest, rest_result)]
     lines.append("  shape-space brackets at rest, legs horizontal "
                  "(X_i = [g_i, f]; component along each state direction):")
     for bracket in kinematic_brackets(system):
