@@ -106,6 +106,9 @@ def test_analyze_prints_the_claims_and_writes_figures(tmp_path: Path) -> None:
     assert "G2: rank 5" in out.stdout and "[g1, g2] == 0 identically (symbolic): True" in out.stdout
     assert "N2 (d/dphi1)" in out.stdout and "differs by" in out.stdout
     assert {p.name for p in (tmp_path / "figs").iterdir()} == {"fig9_g2_condition.png", "curvature_yaw.png"}
+    out = rrrobot("analyze", "yaw", "--at", "rest", "--depth", "3", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert "G2: rank 4" in out.stdout
 
 
 def test_record_refuses_bad_topic_names(tmp_path: Path) -> None:

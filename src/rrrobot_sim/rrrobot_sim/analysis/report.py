@@ -136,6 +136,8 @@ def analyze(model: str, state_text: str | None = None, depth: int | None = None)
         # The same pose at rest: rest is where the paper's rank claims change.
         rest_states = {"at rest, same pose": system.rest_state(x[:n]), **rest_states}
     for label, rest in rest_states.items():
+        if rest == list(x):
+            continue  # the state asked for
         lines.append(f"  {label}:")
         rest_result = accessibility(system, rest, depth)
         lines += [*_ranks(rest_result), _body_reach(system, rest_result),
@@ -160,10 +162,10 @@ def _pretty(expression: sp.Expr) -> str:
 
 
 def _worst_cosine(covector: np.ndarray, columns: np.ndarray) -> float:
-    """max |cos(angle)| between ``covector`` and the nonzero columns."""
+    """max |cos(angle)| between ``covector`` and the nonzero columns (0 if all vanish)."""
     norms = np.linalg.norm(columns, axis=0) * np.linalg.norm(covector)
     keep = norms > 0
-    return float(np.max(np.abs(covector @ columns[:, keep]) / norms[keep]))
+    return float(np.max(np.abs(covector @ columns[:, keep]) / norms[keep], initial=0.0))
 
 
 def yaw_report(system: ControlAffineSystem, x: Sequence[float]) -> list[str]:
@@ -191,7 +193,7 @@ def yaw_report(system: ControlAffineSystem, x: Sequence[float]) -> list[str]:
               f"{_worst_cosine(derived_at_x, g2):.1e}, printed {_worst_cosine(printed_at_x, g2):.1e}",
               f"    3. the {len(levels[2])} second-degree brackets of G3 against N: max |cos| "
               f"{_worst_cosine(derived_at_x, g3_added):.1e}; so span G3 = span G2 where G2 has "
-              "rank 5 (at p_yaw = 0, G3 adds the direction G2 lacks)",
+              "rank 5 (at p_yaw = 0 with the legs moving G3 adds the direction G2 lacks; at rest G4 does)",
               "    4. N . x_dot = (1 / (m_l b l)) dp_yaw/dt = 0: row 1 of eq. (1), conservation of "
               "the yaw angular momentum about B"]
     horizontal = yaw_claims.at_legs_horizontal_and_rest(normal)
