@@ -173,7 +173,7 @@ def test_normal_times_state_rate_is_zero_along_simulated_runs_with_torques() -> 
         rate = np.array([*state.qd, *model.acceleration(state.q, state.qd, *state.effort)])
         n = normal(x)
         assert abs(n @ rate) < 1e-12 * np.linalg.norm(n) * np.linalg.norm(rate)
-        momentum.append(model.yaw_momentum(state.q, state.qd))
+        momentum.append(float(control_affine("yaw").conserved[0].value(x)))
     assert np.linalg.norm(sim.state.leg_rates) > 0.1  # the run did move the legs
     assert np.ptp(momentum) < 1e-12
 
