@@ -99,6 +99,7 @@ def test_figures(tmp_path: Path) -> None:
     assert rolling.count("| gait3 | 80 |") == 3  # each damping case
 
 
+@pytest.mark.slow
 def test_analyze_prints_the_claims_and_writes_figures(tmp_path: Path) -> None:
     out = rrrobot("analyze", "yaw", "--at", "phi1=0.5,phi1_rate=0.3,yaw_rate=0.1", "--figure", "figs",
                   cwd=tmp_path)

@@ -18,7 +18,8 @@ from rrrobot_sim.parameters import RobotParameters
 from rrrobot_sim.prescribed import integrate_prescribed_shape
 from rrrobot_sim.simulation import Simulation
 
-MODELS = ("yaw", "roll_yaw")
+MODELS = ("yaw", pytest.param("roll_yaw", marks=pytest.mark.slow))
+"""roll_yaw's symbolic build and lambdify take seconds: its cases are in the slow tier."""
 
 
 def random_states(model: str, count: int, seed: int = 7) -> list[list[float]]:
@@ -46,6 +47,7 @@ def test_nested_duals_give_exact_second_derivatives() -> None:
     assert mixed == pytest.approx(expected, rel=1e-14)
 
 
+@pytest.mark.slow
 def test_embedded_path_brackets_equal_symbolic_brackets() -> None:
     """[g_i, f] through the dual-number solve of M equals the SymPy bracket of the explicit M^-1."""
     symbolic = yaw_claims.symbolic_yaw()
@@ -178,6 +180,7 @@ def test_normal_times_state_rate_is_zero_along_simulated_runs_with_torques() -> 
     assert np.ptp(momentum) < 1e-12
 
 
+@pytest.mark.slow
 def test_symbolic_identities_and_the_printed_normal_entry_by_entry() -> None:
     checks = yaw_claims.symbolic_checks()
     assert checks.inputs_commute and checks.normal_annihilates_generators
@@ -228,6 +231,7 @@ def test_yaw_rank_claims() -> None:
     assert abs(level8[0]) > 0.99 * np.linalg.norm(level8)
 
 
+@pytest.mark.slow
 def test_roll_yaw_accessibility_and_what_stays_out_of_reach() -> None:
     system = control_affine("roll_yaw")
     for x in random_states("roll_yaw", 3):
@@ -267,6 +271,7 @@ def test_stokes_curvature_integral_equals_simulated_net_yaw(low: tuple[float, fl
                                rtol=1e-7, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_roll_yaw_connection_is_right_for_one_move() -> None:
     """A single leg move: net (roll, yaw) = integral of A along it, to first order in its size
     (the rest, 1e-3 relative here, is p_roll's drift, which over a loop does not cancel)."""
@@ -279,6 +284,7 @@ def test_roll_yaw_connection_is_right_for_one_move() -> None:
     np.testing.assert_allclose(run.body[-1], predicted, rtol=2e-3)
 
 
+@pytest.mark.slow
 def test_roll_yaw_net_roll_depends_on_timing_not_only_on_the_path() -> None:
     """No connection can give roll_yaw's net roll: the same square with quintic instead of cubic
     moves ends at another roll (p_roll is not conserved), while the yaw model's net yaw is the same."""
@@ -295,6 +301,7 @@ def test_roll_yaw_net_roll_depends_on_timing_not_only_on_the_path() -> None:
         first_body_coordinate("yaw", shape_space.quintic_profile), rel=1e-8)
 
 
+@pytest.mark.slow
 def test_best_loops() -> None:
     """The best square is [0, 1.91]^2 (the docs' line-integral optimum of 0 <-> a squares),
     and the free-form optimum, the triangle phi1 + phi2 < pi in the first quadrant, beats it."""
