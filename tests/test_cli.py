@@ -53,7 +53,7 @@ def test_simulate_writes_a_bag_and_prints_a_summary(tmp_path: Path) -> None:
     (["info", "missing.mcap"], "no such bag file"),
     (["analyze", "yaw", "--at", "phi9=1"], "unknown state coordinate"),
     (["analyze", "roll_yaw", "--at", "1,2"], "needs 8 finite values"),
-    (["analyze", "rolling"], "analysable models: yaw, roll_yaw"),
+    (["analyze", "moonwalk"], "analysable models: yaw, roll_yaw, rolling"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], reason: str) -> None:
     out = rrrobot(*args, cwd=tmp_path)

@@ -101,6 +101,7 @@ def analysis_figures(out: Path, model: str | None = None) -> list[Path]:
     written = []
     if model in (None, "yaw"):
         written.append(figure9(out / "fig9_g2_condition.png"))
-    for name in (("yaw", "roll_yaw") if model is None else (model,)):
-        written.append(curvature_map(name, out / f"curvature_{name}.png"))
+    for name in (shape_space.FIXED_BASE_MODELS if model is None else (model,)):
+        if name in shape_space.FIXED_BASE_MODELS:  # the rolling model has no shape-space picture
+            written.append(curvature_map(name, out / f"curvature_{name}.png"))
     return written

@@ -327,7 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
                          description="Lie brackets and the filtration G1, G2, ... of x_dot = f + g1 tau1 "
                                      "+ g2 tau2: ranks and singular values at a state and at rest, the "
                                      "conserved quantities, the paper's claims, the shape-space curvature.")
-    ana.add_argument("model", help="model to analyse (yaw, roll_yaw)")
+    ana.add_argument("model", help="model to analyse (yaw, roll_yaw, rolling)")
     ana.add_argument("--at", metavar="STATE",
                      help="state: 'rest', NAME=VALUE,... (others 0, e.g. phi1=0.5,yaw_rate=0.1) or every "
                           "value in order (positions, then rates); default: a generic state")

@@ -11,7 +11,7 @@ import sympy as sp
 
 from rrrobot_sim.analysis import jets, shape_space, yaw_claims
 from rrrobot_sim.analysis.filtration import accessibility, field_matrix, filtration_levels, lie_bracket
-from rrrobot_sim.analysis.report import kinematic_brackets
+from rrrobot_sim.analysis.report import GENERIC_STATES, kinematic_brackets
 from rrrobot_sim.analysis.systems import control_affine, evaluate, parameter_values
 from rrrobot_sim.models import Model
 from rrrobot_sim.parameters import RobotParameters
@@ -241,6 +241,25 @@ def test_roll_yaw_accessibility_and_what_stays_out_of_reach() -> None:
         gradient /= np.linalg.norm(gradient)
         assert abs(abs(float(result.unreachable[0] @ gradient)) - 1.0) < 1e-10
     assert ranks("roll_yaw", system.rest_state([0.0, 0.0, 0.7, -0.4]), 4) == [2, 4, 5, 7]
+
+
+@pytest.mark.slow
+def test_rolling_reaches_every_direction_and_translates_at_depth_4() -> None:
+    """Generic state: full rank 12 at G4, x and y each in the span there; at rest with the legs
+    horizontal, G4 lacks only x - R pitch (x by rolling alone keeps it: the planar no-slip law)."""
+    system = control_affine("rolling")
+    x = list(GENERIC_STATES["rolling"])
+    result = accessibility(system, x, 4)
+    assert [r.rank for r in result.ranks] == [3, 5, 10, 12] and result.saturation == 4
+    assert result.first_level_spanning(0) == 4 and result.first_level_spanning(1) == 4
+    at_rest = accessibility(system, system.rest_state(), 4)
+    assert [r.rank for r in at_rest.ranks] == [2, 4, 7, 11]
+    assert at_rest.first_level_spanning(1) == 4 and at_rest.first_level_spanning(0) is None
+    normal = at_rest.unreachable[0]
+    radius = RobotParameters().hip_offset  # the hull radius defaults to b
+    expected = np.zeros(system.dimension)
+    expected[0], expected[3] = 1.0, -radius
+    assert abs(abs(normal @ expected) / np.linalg.norm(expected) - 1.0) < 1e-6
 
 
 @pytest.mark.parametrize("model_name", MODELS)

@@ -31,6 +31,7 @@ GENERIC_STATES = {
     # A state with no symmetry: every leg angle and rate distinct and nonzero.
     "yaw": (0.1, 0.7, -0.4, 0.3, 0.9, -1.3),
     "roll_yaw": (0.05, 0.1, 0.7, -0.4, 0.2, 0.3, 0.9, -1.3),
+    "rolling": (0.1, -0.2, 0.05, 0.3, 0.1, 0.7, -0.4, 0.2, -0.1, 0.3, 0.9, -1.3),
 }
 DEFAULT_DEPTH = 4
 
@@ -142,6 +143,8 @@ def analyze(model: str, state_text: str | None = None, depth: int | None = None)
         rest_result = accessibility(system, rest, depth)
         lines += [*_ranks(rest_result), _body_reach(system, rest_result),
                   *_unreachable(system, rest, rest_result)]
+    if model not in shape_space.FIXED_BASE_MODELS:
+        return "\n".join(lines)
     lines.append("  shape-space brackets at rest, legs horizontal "
                  "(X_i = [g_i, f]; component along each state direction):")
     for bracket in kinematic_brackets(system):
@@ -151,8 +154,7 @@ def analyze(model: str, state_text: str | None = None, depth: int | None = None)
             if np.any(value) else f"    {bracket.name}: zero")
     if model == "yaw":
         lines += yaw_report(system, x)
-    if model in shape_space.FIXED_BASE_MODELS:
-        lines += shape_report(model)
+    lines += shape_report(model)
     return "\n".join(lines)
 
 

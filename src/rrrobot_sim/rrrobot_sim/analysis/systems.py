@@ -8,8 +8,9 @@ derivations provide:
 with u independent speeds (u = q_dot and K = I for the fixed-base models, where
 F = Q - h(q, q_dot)). Then x = (q, u), f(x) = (K u, M^-1 F0) and g_i(x) = (0, M^-1 B e_i).
 :func:`embedded_system` turns symbolic M, F0, B, K into numeric fields that accept floats,
-arrays and dual numbers (so brackets of any depth are exact); a third model (``rolling``)
-plugs in by registering a builder in ``BUILDERS`` that calls it with its own derivation.
+arrays and dual numbers (so brackets of any depth are exact); each model registers a builder
+in ``BUILDERS`` that calls it with its own derivation (``rolling``: rrrobot_sim.derive.rolling,
+x = (q, u) with 7 coordinates and 5 independent speeds).
 
 Conserved quantities are part of the interface: a conserved function c(x) has
 dc . (f + g tau) = 0 for every tau, so its gradient annihilates every bracket and bounds the
@@ -70,6 +71,9 @@ class ControlAffineSystem:
         f and (g1, g2).
     conserved:
         Quantities conserved for every input.
+    rest_pose:
+        positions -> the state at rest there (for a model whose rest needs more than zero
+        speeds, e.g. the rolling body's static pitch); None: zero speeds.
     """
 
     name: str
@@ -78,6 +82,7 @@ class ControlAffineSystem:
     drift: VectorField
     inputs: tuple[VectorField, ...]
     conserved: tuple[ConservedQuantity, ...]
+    rest_pose: Callable[[Sequence[float]], list[float]] | None = None
 
     @property
     def dimension(self) -> int:
@@ -87,6 +92,8 @@ class ControlAffineSystem:
         """The state at rest with the given positions (zeros by default)."""
         n = self.position_count
         pos = [0.0] * n if positions is None else [float(v) for v in positions]
+        if self.rest_pose is not None:
+            return self.rest_pose(pos)
         return [*pos, *([0.0] * (self.dimension - n))]
 
 
@@ -100,11 +107,13 @@ def embedded_system(
     input_matrix: sp.Matrix,
     parameters: dict[sp.Symbol, float],
     conserved: Sequence[tuple[str, str, sp.Expr]] = (),
+    rest_pose: Callable[[Sequence[float]], list[float]] | None = None,
 ) -> ControlAffineSystem:
     """Numeric control-affine fields from the embedded form q_dot = K u, M u_dot = F0 + B tau.
 
     ``parameters`` substitutes numbers for the model's parameter symbols; ``conserved`` lists
-    (name, description, expression in q and u) of the model's conserved quantities.
+    (name, description, expression in q and u) of the model's conserved quantities;
+    ``rest_pose`` as in :class:`ControlAffineSystem`.
     """
     state = [*q, *u]
     n_q, n_u = len(q), len(u)
@@ -133,7 +142,7 @@ def embedded_system(
     quantities = [_conserved(state, quantity, description, expression.subs(parameters))
                   for quantity, description, expression in conserved]
     return ControlAffineSystem(name, tuple(str(s) for s in state), n_q, drift,
-                               tuple(input_field(c) for c in inputs), tuple(quantities))
+                               tuple(input_field(c) for c in inputs), tuple(quantities), rest_pose)
 
 
 def _conserved(state: Sequence[sp.Symbol], name: str, description: str,
@@ -183,11 +192,43 @@ def _fixed_base(name: str, parameters: RobotParameters) -> ControlAffineSystem:
                            parameter_values(parameters), conserved)
 
 
+@functools.cache
+def rolling_equations() -> Any:
+    """The rolling model's embedded form (rrrobot_sim.derive.rolling), derived once per process."""
+    from rrrobot_sim.derive import rolling
+
+    return rolling.embedded()
+
+
+def _rolling(name: str, parameters: RobotParameters) -> ControlAffineSystem:
+    """The rolling model with ``parameters``' masses and damping and the default hull.
+
+    No conserved quantity: the rolling constraint is nonholonomic (its symmetries in x, y and
+    yaw give no momentum law), and gravity and the torques do work; the bound is dim x.
+    """
+    from rrrobot_sim.derive import rolling
+    from rrrobot_sim.rolling import RollingModel, RollingParameters
+
+    hull = RollingParameters(robot=parameters)
+    equations = rolling_equations()
+    values = dict(zip((*rolling.PARAMETERS, *rolling.DAMPING), hull.generated, strict=True))
+    free_force = equations.forcing.subs(dict.fromkeys(rolling.TORQUES, 0))
+    input_matrix = equations.forcing.jacobian(sp.Matrix(rolling.TORQUES))
+    model = RollingModel(hull)
+
+    def rest_pose(positions: Sequence[float]) -> list[float]:
+        # At rest the body sits at the static pitch of its leg pose (the legs held by torques;
+        # a constant torque offset in the drift changes no span of the filtration).
+        return list(model.rest_state((positions[-2], positions[-1])))
+
+    return embedded_system(name, rolling.COORDINATES, rolling.SPEEDS, equations.kinematics,
+                           equations.mass_matrix, free_force, input_matrix, values, rest_pose=rest_pose)
+
+
 BUILDERS: dict[str, Callable[[str, RobotParameters], ControlAffineSystem]] = {
     "yaw": _fixed_base,
     "roll_yaw": _fixed_base,
-    # "rolling": the rolling model registers here, calling embedded_system with the
-    # (q, u, K, M, F0, B) of rrrobot_sim.derive.rolling; nothing else in the analysis changes.
+    "rolling": _rolling,
 }
 
 
