@@ -214,7 +214,7 @@ def _rolling(name: str, parameters: RobotParameters) -> ControlAffineSystem:
     values = dict(zip((*rolling.PARAMETERS, *rolling.DAMPING), hull.generated, strict=True))
     free_force = equations.forcing.subs(dict.fromkeys(rolling.TORQUES, 0))
     input_matrix = equations.forcing.jacobian(sp.Matrix(rolling.TORQUES))
-    model = RollingModel(hull)
+    model = RollingModel(hull, compiled=False)  # only its static pitch is needed: no numba build
 
     def rest_pose(positions: Sequence[float]) -> list[float]:
         # At rest the body sits at the static pitch of its leg pose (the legs held by torques;
