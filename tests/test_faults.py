@@ -84,7 +84,8 @@ def test_node_help_is_printed_not_ignored(ros_env: dict[str, str]) -> None:
 def test_lockstep_with_a_slower_controller_does_not_stall(processes: Processes, client: Client) -> None:
     """A controller with control_rate below publish_rate stalled lockstep at t = 5 ms."""
     processes.start("sim", SIM)
-    processes.start("gait", GAIT, "-p", "control_rate:=100.0", "-p", "gait:=gait1")
+    # Not told that the simulator is in lockstep, it learns so from the first resend.
+    processes.start("gait", GAIT, "-p", "control_rate:=100.0", "-p", "gait:=gait1", "-p", "lockstep:=false")
     states: list[JointStateMsg] = []
     subscribe(client, names.JOINT_STATES, JointStateMsg.decode, states)
     client.spin_until(lambda: states and states[-1].stamp_ns >= 1_000_000_000, timeout=60)

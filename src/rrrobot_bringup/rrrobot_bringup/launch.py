@@ -58,7 +58,9 @@ def node_parameters(config: RunConfig, realtime: bool) -> dict[str, dict[str, An
     """The parameters each process gets in its params file."""
     values = {node: dict(table) for node, table in config.values.items()}
     sim = values["simulator"]
-    sim["lockstep"] = not realtime
+    for table in values.values():
+        if "lockstep" in table:
+            table["lockstep"] = not realtime
     sim["start_paused"] = True  # the launcher starts time once every subscriber is connected
     sim["initial_leg_angles"] = list(config.initial_legs())
     # The markers draw the robot with the simulator's own dimensions.

@@ -7,6 +7,8 @@ skipped it (its rate is below the state rate) would stall the loop for good. So 
 a second time is always answered, and from then on the controller knows its peer is in
 lockstep and answers every new state. A stamp earlier than one already seen means time went
 back (a restarted simulator, a replayed or looped bag): the caller starts its gait afresh.
+A controller told that its simulator is in lockstep (its ``lockstep`` parameter) answers
+every state from the first.
 """
 
 from __future__ import annotations
@@ -38,10 +40,11 @@ class Decision:
 class AnswerPolicy:
     """Decides, state by state, whether the controller answers (stamps in ns of sim time)."""
 
-    def __init__(self, control_rate: float) -> None:
+    def __init__(self, control_rate: float, *, lockstep: bool = False) -> None:
         self.limiter = RateLimiter(control_rate)
         self._clock = TimeJump()
-        self.lockstep = False
+        self._told_lockstep = lockstep
+        self.lockstep = lockstep
         self._skipped_ns: int | None = None
 
     def set_rate(self, control_rate: float) -> None:
@@ -52,7 +55,7 @@ class AnswerPolicy:
             self.limiter.reset()
             self.limiter.accept(stamp_ns)
             self._skipped_ns = None
-            self.lockstep = False  # a new run: its simulator may be in either mode
+            self.lockstep = self._told_lockstep  # a new run: unless told, learn its mode again
             return Decision(answer=True, time_went_back=True)
         if stamp_ns == self.limiter.last_ns:
             return Decision(answer=True)  # a resend of an answered state: our answer was lost
@@ -62,7 +65,7 @@ class AnswerPolicy:
             self.limiter.accept(stamp_ns)
             self._skipped_ns = None
             return Decision(answer=True, lockstep_detected=detected)
-        if self.lockstep and self.limiter.last_ns is not None and stamp_ns > self.limiter.last_ns:
+        if self.lockstep and (self.limiter.last_ns is None or stamp_ns > self.limiter.last_ns):
             self.limiter.last_ns = stamp_ns
             return Decision(answer=True)
         if self.limiter.accept(stamp_ns):

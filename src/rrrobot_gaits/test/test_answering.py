@@ -52,3 +52,9 @@ def test_rate_limiter_and_time_jump() -> None:
     clock = TimeJump()
     assert [clock.went_back(t) for t in (5, 9, 9, 3, 4)] == [False, False, False, True, False]
     assert clock.jumps == 1
+
+
+def test_a_controller_told_of_lockstep_answers_every_state_from_the_first() -> None:
+    policy = AnswerPolicy(50.0, lockstep=True)
+    assert all(policy.decide(t).answer for t in range(0, 100 * MS, 5 * MS))
+    assert policy.decide(0).time_went_back and policy.lockstep

@@ -117,6 +117,10 @@ def _table(*specs: ParameterSpec) -> dict[str, ParameterSpec]:
     return {s.name: s for s in specs}
 
 
+LOCKSTEP_PEER = ("The simulator steps in lockstep (set with its own lockstep; `-p lockstep:=...` sets "
+                 "every node): every state is answered and the streams are keep-all, so a reader "
+                 "that falls behind slows the stack instead of losing samples")
+
 SIMULATOR = _table(
     ParameterSpec("model", "roll_yaw", "Dynamics model", choices=MODEL_NAMES, read_only=True),
     ParameterSpec("physics_rate", 1000.0, "RK4 integration rate", "Hz", 10.0, 100000.0),
@@ -172,6 +176,7 @@ GAIT_CONTROLLER = _table(
     ParameterSpec("feedforward_inertia", 2e-3, "Inertia times reference acceleration added as "
                   "feed-forward (0 disables)", "kg m^2", 0.0, 10.0),
     ParameterSpec("torque_limit", 1.0, "Limit on each commanded torque", "N m", 1e-6, 100.0),
+    ParameterSpec("lockstep", True, LOCKSTEP_PEER, read_only=True),
     ParameterSpec("control_rate", 200.0, "Most states answered per second of sim time; a "
                   "simulator in lockstep gets an answer to every state", "Hz", 1.0, 10000.0),
     ParameterSpec("cycles", 0, "Gait cycles before holding the start pose (0 = forever)", "", 0, 1e6),
@@ -185,6 +190,7 @@ GAIT_CONTROLLER = _table(
 )
 
 ODOMETRY = _table(
+    ParameterSpec("lockstep", True, LOCKSTEP_PEER, read_only=True),
     ParameterSpec("radius", 0.2, "Rolling radius r in nu = r roll_rate (paper: b)", "m", 1e-4, 100.0),
     ParameterSpec("publish_rate", 200.0, "Maximum odom publication rate", "Hz", 1.0, 10000.0),
     ParameterSpec("odom_frame", "odom", "Fixed frame (REP-105)"),

@@ -312,10 +312,12 @@ class Diagnostics:
 
 
 def make_executor() -> Executor:
-    """rclpy's C++ EventsExecutor where it exists (several times less overhead per callback
-    than the Python SingleThreadedExecutor, which dominates a lockstep step otherwise);
-    ``RRROBOT_EXECUTOR=single`` selects the classic one."""
-    if os.environ.get("RRROBOT_EXECUTOR", "events") == "events":
+    """rclpy's SingleThreadedExecutor; ``RRROBOT_EXECUTOR=events`` selects the C++
+    EventsExecutor (experimental in Jazzy). The latter costs about half the time per lockstep
+    step, but on a loaded machine (load average 8-16 on 2 cores) it was seen to stop
+    delivering one of a node's subscriptions mid-run, silently: a recording then missed
+    samples. Losing nothing comes first."""
+    if os.environ.get("RRROBOT_EXECUTOR", "single") == "events":
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:
@@ -333,6 +335,10 @@ class StopRequest:
 
     def __call__(self, signum: int, frame: object) -> None:
         self.requested = True
+        if _orphaned():
+            # The launcher is gone: a clean shutdown gets ORPHAN_GRACE, then SIGALRM ends
+            # the process, so no node outlives its launcher by more than about a second.
+            signal.setitimer(signal.ITIMER_REAL, ORPHAN_GRACE)
 
     def install(self) -> None:
         signal.signal(signal.SIGINT, self)  # also when started in the background
@@ -386,6 +392,15 @@ def spin_node(node_factory: Callable[[], Node], args: list[str] | None = None) -
 PARENT_ENV = "RRROBOT_PARENT_PID"
 """Set by ``rrrobot launch`` for the nodes it starts: the launcher's process id."""
 _PR_SET_PDEATHSIG = 1
+
+
+ORPHAN_GRACE = 0.7
+"""Seconds a node whose launcher died has for its clean shutdown."""
+
+
+def _orphaned() -> bool:
+    parent = os.environ.get(PARENT_ENV)
+    return bool(parent) and os.getppid() != int(parent or 0)
 
 
 def die_with_parent() -> None:
