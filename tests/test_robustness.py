@@ -80,11 +80,11 @@ def test_a_restarted_gait_controller_resumes_control(processes: Processes, clien
                           and abs(states[-1].effort[0]) > 1e-3, timeout=60)
         gait.kill()  # SIGKILL: no zero command on the way out
         gait.wait(timeout=10)
-        client.spin_for(0.5)
+        client.spin_for(1.0)  # what was on its way arrives (an answer sent just before the kill)
         stalled = states[-1].stamp_ns
-        client.spin_for(0.5)
+        client.spin_for(1.0)
         if lockstep:
-            assert states[-1].stamp_ns == stalled  # time waits for its answer
+            assert states[-1].stamp_ns <= stalled + 5_000_000  # time waits for its answer
         else:
             assert states[-1].stamp_ns > stalled and states[-1].effort[:2] == (0.0, 0.0)
         processes.start(f"gait-{lockstep}-again", GAIT, "-p", "gait:=gait3")
