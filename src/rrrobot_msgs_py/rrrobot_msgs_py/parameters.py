@@ -6,6 +6,7 @@ nodes turn into ParameterDescriptors and that ``rrrobot simulate/launch`` valida
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -219,14 +220,20 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if ":=" not in text:
         raise ParameterValueError(f"expected NAME:=VALUE, got {text!r}")
     name, raw = text.split(":=", 1)
+    name = name.strip()
+    if not _PARAMETER_NAME.fullmatch(name):
+        raise ParameterValueError(f"not a parameter name: {name!r} (NAME or node.NAME)")
     try:
         value = yaml.safe_load(raw) if raw.strip() else ""
     except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of over 4300 digits
         raise ParameterValueError(f"cannot parse value of {name}: {yaml_reason(exc)}") from exc
     except RecursionError as exc:
         raise ParameterValueError(f"cannot parse value of {name}: nested too deeply") from exc
-    return name.strip(), value
+    return name, value
 
+
+_PARAMETER_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)?")
+"""A parameter name, or a node name and a parameter name joined by a dot."""
 
 FileParameters = tuple[str, str | None, Mapping[str, Any]]
 """(origin, node, values): what a params file sets for one of the stack's nodes, or for every
