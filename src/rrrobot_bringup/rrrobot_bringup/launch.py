@@ -224,8 +224,8 @@ class Monitor:
         msg = JointStateMsg.decode(raw)
         pos = msg.by_name("position")
         data.add(data.states, msg.stamp_ns, (*legs_of(msg, "position"), *legs_of(msg, "velocity"),
-                                             pos.get("body_roll_joint", 0.0), pos.get("body_yaw_joint", 0.0),
-                                             pos.get("body_pitch_joint", 0.0)))
+                                             *(pos.get(joint, 0.0) for joint in
+                                               (names.ROLL_JOINT, names.YAW_JOINT, names.PITCH_JOINT))))
         if data.keeps(msg.stamp_ns):
             data.arrival.setdefault(msg.stamp_ns, time.perf_counter())
         data.latest_ns = max(data.latest_ns, msg.stamp_ns)

@@ -41,7 +41,7 @@ from rrrobot_msgs_py.messages import (
 from rrrobot_msgs_py.parameters import ROBOT_MARKERS, SIMULATOR
 
 NANOSECONDS = 1_000_000_000
-BODY_JOINTS = ("body_roll_joint", "body_pitch_joint", "body_yaw_joint")
+BODY_JOINTS = (names.ROLL_JOINT, names.PITCH_JOINT, names.YAW_JOINT)
 """The passive body joints by attitude angle; a model that lacks one holds that angle at 0."""
 
 HULL_COLOR: ColorRGBA = (0.75, 0.75, 0.8, 0.35)

@@ -23,6 +23,8 @@ LEG_JOINTS = ("leg1_joint", "leg2_joint")
 BODY_JOINTS = {"yaw": ("body_yaw_joint",), "roll_yaw": ("body_roll_joint", "body_yaw_joint"),
                "rolling": ("body_roll_joint", "body_pitch_joint", "body_yaw_joint")}
 """Passive body joints each model appends to ``joint_states`` after the legs."""
+ROLL_JOINT, PITCH_JOINT, YAW_JOINT = BODY_JOINTS["rolling"]
+"""The body joints by attitude angle; a model that lacks one holds that angle at 0."""
 
 MODEL_NAMES = ("yaw", "roll_yaw", "rolling")
 PINNED_MODELS = ("yaw", "roll_yaw")
