@@ -1,0 +1,91 @@
+"""The simulated IMU's errors: white noise, bias random walk and turn-on bias, per axis, for
+the gyro and the accelerometer (the model of ``rrrobot_msgs_py.imu_noise``).
+
+One sample per call at a fixed rate, all draws from one seeded generator (numpy's PCG64), so
+the same seed gives the same samples, bit for bit, on every run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rrrobot_msgs_py.imu_noise import ImuNoiseSpec
+
+Vector = tuple[float, float, float]
+
+
+class ImuNoise:
+    """Adds the errors of ``spec`` to exact IMU samples taken at ``rate`` Hz.
+
+    Parameters
+    ----------
+    spec:
+        Noise figures (densities, random walks, turn-on bias spreads).
+    rate:
+        Sample rate, Hz: the white noise per sample is density * sqrt(rate).
+    seed:
+        Seed of every draw.
+    gyro_bias, accel_bias:
+        The turn-on biases (rad/s, m/s^2), or None to draw them from the spec's spreads.
+        The draws are made either way, so a given bias leaves the rest of the noise as it was.
+    """
+
+    def __init__(self, spec: ImuNoiseSpec, rate: float, seed: int, *,
+                 gyro_bias: Sequence[float] | None = None,
+                 accel_bias: Sequence[float] | None = None) -> None:
+        if not (math.isfinite(rate) and rate > 0.0):
+            raise ValueError(f"IMU rate must be > 0 Hz, got {rate}")
+        self.spec = spec
+        self.rate = float(rate)
+        self.seed = seed
+        self._explicit = (gyro_bias, accel_bias)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the turn-on state: the same seed, the same biases, the same samples again."""
+        s = self.spec
+        self._rng = np.random.default_rng(self.seed)
+        drawn = self._rng.standard_normal(6) * np.repeat([s.gyro_turn_on, s.accel_turn_on], 3)
+        gyro, accel = self._explicit
+        self._bias = np.concatenate([drawn[:3] if gyro is None else np.asarray(gyro, float),
+                                     drawn[3:] if accel is None else np.asarray(accel, float)])
+        self._white = np.repeat([s.gyro_noise_density, s.accel_noise_density], 3) * math.sqrt(self.rate)
+        self._walk = np.repeat([s.gyro_random_walk, s.accel_random_walk], 3) / math.sqrt(self.rate)
+
+    @property
+    def gyro_bias(self) -> Vector:
+        """The gyro bias now, rad/s."""
+        return _vector(self._bias[:3])
+
+    @property
+    def accel_bias(self) -> Vector:
+        """The accelerometer bias now, m/s^2."""
+        return _vector(self._bias[3:])
+
+    def sample(self, angular_velocity: Sequence[float],
+               specific_force: Sequence[float]) -> tuple[Vector, Vector]:
+        """(gyro, accelerometer) readings of one sample of the true ω (rad/s) and specific
+        force (m/s^2), both in base_link; then the biases walk on by one sample period."""
+        draw = self._rng.standard_normal(12)
+        exact = np.concatenate([np.asarray(angular_velocity, float), np.asarray(specific_force, float)])
+        measured = exact + self._bias + self._white * draw[:6]
+        self._bias = self._bias + self._walk * draw[6:]
+        return _vector(measured[:3]), _vector(measured[3:])
+
+    @property
+    def angular_velocity_variance(self) -> float:
+        """Variance of one gyro sample's white noise per axis, (rad/s)^2."""
+        return self.spec.gyro_sample_variance(self.rate)
+
+    @property
+    def linear_acceleration_variance(self) -> float:
+        """Variance of one accelerometer sample's white noise per axis, (m/s^2)^2."""
+        return self.spec.accel_sample_variance(self.rate)
+
+
+def _vector(values: NDArray[np.float64]) -> Vector:
+    return (float(values[0]), float(values[1]), float(values[2]))
