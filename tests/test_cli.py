@@ -100,7 +100,7 @@ def test_split_bag_holds_what_one_file_holds(tmp_path: Path) -> None:
 
 def test_every_command_has_help(tmp_path: Path) -> None:
     for command in ("simulate", "launch", "record", "play", "info", "teleop", "figures", "view",
-                    "analyze"):
+                    "analyze", "evaluate"):
         out = rrrobot(command, "--help", cwd=tmp_path)
         assert out.returncode == 0 and "usage:" in out.stdout
 

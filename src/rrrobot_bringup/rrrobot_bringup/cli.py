@@ -264,6 +264,17 @@ def cmd_analyze(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.evaluate import evaluate, format_table, plot, read_tracks
+
+    truth, estimates = read_tracks(args.bag, args.truth)
+    print(f"{args.bag}: odometry against {truth.name} (planar, no alignment)")
+    print(format_table(evaluate(truth, e) for e in estimates))
+    if args.plot:
+        print(f"  plot {plot(truth, estimates, Path(args.plot))}")
+    return 0
+
+
 def cmd_info(args: argparse.Namespace) -> int:
     from rrrobot_bags import BagReader
     from rrrobot_bringup.bag_info import format_info
@@ -389,6 +400,16 @@ def build_parser() -> argparse.ArgumentParser:
     ana.add_argument("--depth", type=int, help="deepest level G_i computed (default 4)")
     ana.add_argument("--figure", metavar="DIR", help="also write Fig. 9 and the curvature map into DIR")
     ana.set_defaults(func=cmd_analyze)
+
+    ev = sub.add_parser("evaluate", help="odometry against ground truth in a bag: ATE, drift, plot",
+                        description="Every nav_msgs/Odometry topic against the truth at the same "
+                                    "stamps: ATE RMSE and max, final error, drift per metre and "
+                                    "per minute, share inside the reported 95 %% ellipse (the "
+                                    "numbers of evo_ape -r trans_part --project_to_plane xy).")
+    ev.add_argument("bag", help="MCAP file with ground_truth and odometry")
+    ev.add_argument("--truth", default="ground_truth", help="truth topic (ground_truth)")
+    ev.add_argument("--plot", metavar="PNG", help="also plot paths, 95 %% ellipses and errors")
+    ev.set_defaults(func=cmd_evaluate)
 
     info = sub.add_parser("info", help="summarize a bag, like ros2 bag info")
     info.add_argument("bag", help="MCAP file or split bag directory")
