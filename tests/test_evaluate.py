@@ -54,7 +54,8 @@ def run_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, n
                 ns, names.BASE_FRAME, q, tuple(float(v) for v in tr.angular_velocity[k]),
                 DIAGONAL[:9], DIAGONAL[:9], tuple(float(v) for v in tr.specific_force[k]), DIAGONAL[:9],
             ).encode())
-            s = odo.update(t, gyro[k], specific_force=accel[k])
+            s = odo.update(t, gyro[k], specific_force=accel[k], gyro_variance=spec.gyro_sample_variance(RATE),
+                           accel_variance=spec.accel_sample_variance(RATE))
             if k % 2 == 0:
                 estimate.append(s.position)
                 bag.write(names.resolve(names.ODOM), ns, OdometryMsg(

@@ -28,8 +28,10 @@ grows without bound, as the reported covariance says.
 With the IMU's orientation the same error model runs over attitude (re-measured every sample,
 with the message's variance), position and gyro bias only.
 
-Every covariance is propagated from the noise figures (``rrrobot_msgs_py.imu_noise``) at the
-sample rate; a test checks that the true error lies inside the reported ellipse as often as
+Every covariance is propagated from the IMU's noise: the white noise of each sample as its
+message states it (sensor_msgs/Imu covariances), the bias random walks and turn-on spreads
+from the noise figures (``rrrobot_msgs_py.imu_noise``), which a message cannot carry; a test
+checks that the true error lies inside the reported ellipse as often as
 its confidence says.
 """
 
@@ -70,10 +72,9 @@ class RollingSettings:
         Hull radius r, m.
     gravity:
         Gravitational acceleration, m/s^2 (the raw-IMU filter only).
-    rate:
-        IMU sample rate, Hz: the white noise per sample is density * sqrt(rate).
     noise:
-        The IMU's noise figures.
+        The IMU's bias random walks and turn-on spreads (its white noise comes with each
+        sample).
     rest_time:
         Seconds after the first sample during which the robot is known to be at rest (gyro
         bias calibration); 0 for none.
@@ -81,12 +82,11 @@ class RollingSettings:
 
     radius: float = 0.2
     gravity: float = 9.81
-    rate: float = 200.0
     noise: ImuNoiseSpec = field(default_factory=ImuNoiseSpec)
     rest_time: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("radius", "gravity", "rate"):
+        for name in ("radius", "gravity"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise OdometryError(f"{name} must be > 0, got {value}")
@@ -140,7 +140,7 @@ class RollingOdometry:
     Parameters
     ----------
     settings:
-        Radius, gravity, IMU rate, noise figures and rest time.
+        Radius, gravity, bias figures and rest time.
     """
 
     def __init__(self, settings: RollingSettings | None = None) -> None:
@@ -159,18 +159,17 @@ class RollingOdometry:
         self._start = 0.0
         self._last: tuple[float, Array, Array | None] | None = None
         self._raw = False
+        self._gyro_variance = self._accel_variance = VARIANCE_FLOOR
         self._orientation_variance = (VARIANCE_FLOOR, VARIANCE_FLOOR)
         self._yaw = 0.0
         self._distance = 0.0
 
-    def _continuous_noise(self) -> Array:
-        """Power spectral densities of (gyro white, accel white, gyro walk, accel walk)."""
+    def _continuous_noise(self, dt: float) -> Array:
+        """Power spectral densities of (gyro white, accel white, gyro walk, accel walk) over a
+        step of ``dt``: a sample's white variance times its period is the density squared."""
         n = self.settings.noise
-        return np.repeat([n.gyro_noise_density ** 2, n.accel_noise_density ** 2,
+        return np.repeat([self._gyro_variance * dt, self._accel_variance * dt,
                           n.gyro_random_walk ** 2, n.accel_random_walk ** 2], 3) + VARIANCE_FLOOR
-
-    def _gyro_sample_variance(self) -> float:
-        return self.settings.noise.gyro_sample_variance(self.settings.rate) + VARIANCE_FLOOR
 
     def update(
         self,
@@ -180,6 +179,8 @@ class RollingOdometry:
         orientation: Sequence[float] | None = None,
         orientation_variance: float = VARIANCE_FLOOR,
         specific_force: Sequence[float] | None = None,
+        gyro_variance: float = VARIANCE_FLOOR,
+        accel_variance: float = VARIANCE_FLOOR,
     ) -> RollingState:
         """Integrate up to one IMU sample and return the estimate.
 
@@ -195,6 +196,9 @@ class RollingOdometry:
             Variance of the orientation's error per axis, rad^2 (white from sample to sample).
         specific_force:
             Accelerometer reading in base_link, m/s^2 (needed without ``orientation``).
+        gyro_variance, accel_variance:
+            Variance of this sample's white noise per axis, (rad/s)^2 and (m/s^2)^2: the
+            density squared times the sample rate.
 
         Raises
         ------
@@ -205,13 +209,16 @@ class RollingOdometry:
         omega = _finite("angular velocity", angular_velocity, 3)
         quat = None if orientation is None else _finite("orientation", orientation, 4)
         force = None if specific_force is None else _finite("specific force", specific_force, 3)
-        if not math.isfinite(time) or not math.isfinite(orientation_variance):
-            raise OdometryError(f"non-finite IMU time {time} or variance {orientation_variance}")
+        variances = (orientation_variance, gyro_variance, accel_variance)
+        if not math.isfinite(time) or not all(math.isfinite(v) and v >= 0.0 for v in variances):
+            raise OdometryError(f"IMU time {time} or variances {variances} not finite and >= 0")
         if quat is None and force is None:
             raise OdometryError("the IMU gives neither orientation nor specific force: "
                                 "no attitude to roll with")
         measured = None if quat is None else _rotation(quat)
         variance = max(orientation_variance, VARIANCE_FLOOR)
+        self._gyro_variance = max(gyro_variance, VARIANCE_FLOOR)
+        self._accel_variance = max(accel_variance, VARIANCE_FLOOR)
         if self._last is None:
             self._initialise(time, measured, force, variance)
         else:
@@ -249,7 +256,7 @@ class RollingOdometry:
             self._R = _euler_rotation(roll, pitch, 0.0)
             # Tilt error from the accelerometer's error u = R (b_a + white): e_z × δθ = -u_h / g.
             A = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 0.0]]) @ self._R / s.gravity
-            white = np.eye(3) * n.accel_sample_variance(s.rate)
+            white = np.eye(3) * self._accel_variance
             P[THETA, THETA] = A @ (P[BA, BA] + white) @ A.T
             P[THETA, BA] = A @ P[BA, BA]
             P[BA, THETA] = P[THETA, BA].T
@@ -278,7 +285,7 @@ class RollingOdometry:
             # Rolling follows the measured attitude: p - p_0 = r S (θ - θ_0) to first order, so the
             # position's error is the attitude's now and at the start (_publish); only the gyro
             # bias (for the twist) is a state.
-            self._P[BG, BG] += np.eye(3) * self._continuous_noise()[6] * dt
+            self._P[BG, BG] += np.eye(3) * self._continuous_noise(dt)[6] * dt
             return
         assert force is not None and force0 is not None
         a0, a1 = R0 @ (force0 - self._ba), R1 @ (force - self._ba)
@@ -297,7 +304,7 @@ class RollingOdometry:
         G[BG, 6:9] = np.eye(3)
         G[BA, 9:12] = np.eye(3)
         Phi = np.eye(N_STATES) + F * dt
-        P = Phi @ self._P @ Phi.T + (G * self._continuous_noise()) @ G.T * dt
+        P = Phi @ self._P @ Phi.T + (G * self._continuous_noise(dt)) @ G.T * dt
         self._P = 0.5 * (P + P.T)
 
     def _update(self, residual: Array, H: Array, noise: Array, index: NDArray[np.intp]) -> None:
@@ -322,7 +329,7 @@ class RollingOdometry:
         H = np.zeros((3, N_STATES))
         H[:, BG] = np.eye(3)
         active = np.arange(N_STATES) if self._raw else np.arange(N_STATES)[BG]
-        self._update(omega - self._bg, H, np.eye(3) * self._gyro_sample_variance(), active)
+        self._update(omega - self._bg, H, np.eye(3) * self._gyro_variance, active)
 
     def _constraint_update(self, omega: Array) -> None:
         """The inertial velocity must be the rolling velocity r S R ω."""
@@ -333,7 +340,7 @@ class RollingOdometry:
         H[:, THETA] = r * _S @ _skew(w_world)
         H[:, VEL] = np.eye(3)
         H[:, BG] = r * _S @ self._R
-        noise = r * r * self._gyro_sample_variance() * (_S @ _S.T) + np.eye(3) * VELOCITY_CONSTRAINT_FLOOR
+        noise = r * r * self._gyro_variance * (_S @ _S.T) + np.eye(3) * VELOCITY_CONSTRAINT_FLOOR
         self._update(residual, H, noise, np.arange(N_STATES))
 
     def _pose_blocks(self) -> tuple[Array, Array, Array]:

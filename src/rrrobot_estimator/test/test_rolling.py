@@ -20,12 +20,15 @@ CHI2_2DOF_95 = 5.991
 
 
 def run(odo: RollingOdometry, tr: Trajectory, *, raw: bool, gyro: np.ndarray | None = None,  # type: ignore[type-arg]
-        accel: np.ndarray | None = None) -> list[RollingState]:  # type: ignore[type-arg]
+        accel: np.ndarray | None = None, spec: ImuNoiseSpec | None = None) -> list[RollingState]:  # type: ignore[type-arg]
+    """Feed the samples as the odometry node does, with each sample's white-noise variance."""
     g = tr.angular_velocity if gyro is None else gyro
     f = tr.specific_force if accel is None else accel
+    white = {} if spec is None else {"gyro_variance": spec.gyro_sample_variance(RATE),
+                                     "accel_variance": spec.accel_sample_variance(RATE)}
     if raw:
-        return [odo.update(t, g[k], specific_force=f[k]) for k, t in enumerate(tr.time)]
-    return [odo.update(t, g[k], orientation=tr.quaternion[k]) for k, t in enumerate(tr.time)]
+        return [odo.update(t, g[k], specific_force=f[k], **white) for k, t in enumerate(tr.time)]
+    return [odo.update(t, g[k], orientation=tr.quaternion[k], **white) for k, t in enumerate(tr.time)]
 
 
 def noisy(tr: Trajectory, spec: ImuNoiseSpec, seed: int) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[type-arg]
@@ -92,7 +95,8 @@ def test_rest_calibrates_the_gyro_bias(rocking: Trajectory) -> None:
     samples' mean (a Bayesian average), and the estimate lies within 3 sigma of the truth."""
     spec = PRESETS["consumer"]
     gyro, _ = noisy(rocking, spec, 3)
-    states = run(RollingOdometry(RollingSettings(rest_time=2.0, noise=spec)), rocking, raw=False, gyro=gyro)
+    states = run(RollingOdometry(RollingSettings(rest_time=2.0, noise=spec)), rocking, raw=False, gyro=gyro,
+                 spec=spec)
     at_rest_end = states[400]
     expected = 1.0 / math.sqrt(1.0 / spec.gyro_turn_on ** 2 + 400 / spec.gyro_sample_variance(RATE))
     rng = np.random.default_rng(3)
@@ -113,7 +117,7 @@ def test_consumer_raw_imu_covariance_is_consistent() -> None:
     settings = RollingSettings(rest_time=2.0, noise=spec)
     for seed in range(20):
         gyro, accel = noisy(tr, spec, seed)
-        final = run(RollingOdometry(settings), tr, raw=True, gyro=gyro, accel=accel)[-1]
+        final = run(RollingOdometry(settings), tr, raw=True, gyro=gyro, accel=accel, spec=spec)[-1]
         e = np.array(final.position[:2]) - tr.position[-1, :2]
         nees.append(float(e @ np.linalg.solve(final.position_covariance, e)))
         inside += nees[-1] <= CHI2_2DOF_95
@@ -125,7 +129,8 @@ def test_consumer_raw_imu_covariance_is_consistent() -> None:
 def test_yaw_variance_grows_from_the_gyro_alone(rocking: Trajectory) -> None:
     spec = PRESETS["consumer"]
     gyro, accel = noisy(rocking, spec, 1)
-    states = run(RollingOdometry(RollingSettings(noise=spec)), rocking, raw=True, gyro=gyro, accel=accel)
+    states = run(RollingOdometry(RollingSettings(noise=spec)), rocking, raw=True, gyro=gyro, accel=accel,
+                 spec=spec)
     """Nothing references the heading: from the start of the rocking (the initial tilt's
     uncertainty aside) yaw's variance grows (at 2, 10 and 20 s), to well above the tilt's."""
     yaw_var = [np.array(states[k].pose_covariance).reshape(6, 6)[5, 5] for k in (400, 2000, 4000)]
