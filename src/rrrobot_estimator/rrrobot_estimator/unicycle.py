@@ -8,12 +8,24 @@ moves at nu = r roll_rate along the heading's right-hand normal, so in the fixed
 
 the paper's eq. (5) with r = b. Positive roll lifts the left side, so the body rolls to its
 right (-y). Inputs are IMU samples (time, roll, yaw, roll rate); time is an argument.
+
+The position's variance has two parts: a model term growing with the distance rolled (slip,
+``NoiseModel``), and the roll-rate gyro's errors carried through nu = r roll_rate — each
+sample's white noise (its variance as the sample states it), the turn-on bias and the bias
+random walk of the IMU's figures — which grow as r^2 (q dt + sigma_b^2 t^2 + K^2 t^3 / 3).
+What eq. (5) leaves out by its own assumption (the pitch of a rolling hull) is in neither:
+``rrrobot evaluate`` shows how far that is from the truth.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+
+from rrrobot_msgs_py.imu_noise import ImuNoiseSpec
+
+EXACT_VARIANCE = 1e-12
+"""A sample variance at or below this marks an exact (simulated) measurement: no noise."""
 
 from rrrobot_msgs_py.parameters import ODOMETRY
 
@@ -71,11 +83,14 @@ class NoiseModel:
         Heading variance added per second, rad^2/s.
     floor:
         Initial variance of every pose component, so the covariance is never all zero.
+    imu:
+        The gyro's bias figures (turn-on spread, random walk), rad/s and rad/s^2/sqrt(Hz).
     """
 
     position_per_metre: float = 1e-4
     yaw_per_second: float = 1e-8
     floor: float = 1e-12
+    imu: ImuNoiseSpec = field(default_factory=ImuNoiseSpec)
 
 
 class UnicycleOdometry:
@@ -101,22 +116,27 @@ class UnicycleOdometry:
         floor = self.noise.floor
         self.state = OdometryState(position_variance=floor, yaw_variance=floor)
         self._started = False
+        self._start = 0.0
+        self._slip_variance = floor
+        self._white_variance = 0.0
 
     def update(self, time: float, roll: float, yaw: float, roll_rate: float,
-               yaw_rate: float = 0.0) -> OdometryState:
-        """Integrate up to one IMU sample (s, rad, rad, rad/s, rad/s) and return the state.
+               yaw_rate: float = 0.0, gyro_variance: float = 0.0) -> OdometryState:
+        """Integrate up to one IMU sample (s, rad, rad, rad/s, rad/s) and return the state;
+        ``gyro_variance`` is the variance of the sample's roll-rate white noise, (rad/s)^2.
 
         Raises
         ------
         OdometryError
             For non-finite input or a time earlier than the previous sample; the state is kept.
         """
-        values = (time, roll, yaw, roll_rate, yaw_rate)
-        if not all(math.isfinite(v) for v in values):
+        values = (time, roll, yaw, roll_rate, yaw_rate, gyro_variance)
+        if not all(math.isfinite(v) for v in values) or gyro_variance < 0.0:
             raise OdometryError(f"non-finite IMU sample {values}")
         s = self.state
         if not self._started:
             self._started = True
+            self._start = time
             self.state = OdometryState(
                 time=time, x=s.x, y=s.y, roll=roll, yaw=yaw, roll_rate=roll_rate,
                 yaw_rate=yaw_rate, velocity=self._velocity(roll_rate, yaw),
@@ -129,6 +149,9 @@ class UnicycleOdometry:
         v0 = s.velocity
         v1 = self._velocity(roll_rate, yaw_unwrapped)
         step = 0.5 * dt * math.hypot(v0[0] + v1[0], v0[1] + v1[1])
+        self._slip_variance += self.noise.position_per_metre * step
+        if gyro_variance > EXACT_VARIANCE:
+            self._white_variance += self.radius ** 2 * gyro_variance * dt * dt
         self.state = OdometryState(
             time=time,
             x=s.x + 0.5 * dt * (v0[0] + v1[0]),
@@ -139,10 +162,15 @@ class UnicycleOdometry:
             roll_rate=roll_rate,
             yaw_rate=yaw_rate,
             distance=s.distance + step,
-            position_variance=s.position_variance + self.noise.position_per_metre * step,
+            position_variance=self._slip_variance + self._white_variance + self._bias_variance(time),
             yaw_variance=s.yaw_variance + self.noise.yaw_per_second * dt,
         )
         return self.state
+
+    def _bias_variance(self, time: float) -> float:
+        """The roll-rate bias's share: turn-on r sigma_b t and random walk r K t^(3/2) / sqrt(3)."""
+        t, imu = time - self._start, self.noise.imu
+        return self.radius ** 2 * (imu.gyro_turn_on ** 2 * t * t + imu.gyro_random_walk ** 2 * t ** 3 / 3.0)
 
     def _velocity(self, roll_rate: float, yaw: float) -> tuple[float, float]:
         nu = self.radius * roll_rate

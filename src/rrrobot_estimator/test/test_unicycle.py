@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rrrobot_estimator.unicycle import OdometryError, UnicycleOdometry
+from rrrobot_estimator.unicycle import NoiseModel, OdometryError, UnicycleOdometry
+from rrrobot_msgs_py.imu_noise import ImuNoiseSpec
 
 
 def integrate(odometry: UnicycleOdometry, roll_rate, yaw, seconds: float, dt: float = 1e-3):  # type: ignore[no-untyped-def]
@@ -63,3 +64,25 @@ def test_bad_samples_rejected_state_kept() -> None:
     assert odo.state == before
     with pytest.raises(OdometryError):
         UnicycleOdometry(radius=0.0)
+
+
+def test_gyro_noise_variance_matches_monte_carlo() -> None:
+    """Straight roll at 0.5 rad/s for 10 s (100 Hz) with a noisy roll-rate gyro (white,
+    turn-on bias, bias walk): over 300 seeds the y error's variance is the reported one
+    within 20 % (the standard error of a variance from 300 draws is 8 %); x stays exact."""
+    spec = ImuNoiseSpec(gyro_noise_density=2.4e-4, gyro_turn_on=1e-4, gyro_random_walk=1e-5)
+    rate, seconds, r = 100.0, 10.0, 0.2
+    variance = spec.gyro_sample_variance(rate)
+    rng = np.random.default_rng(5)
+    errors = []
+    for _ in range(300):
+        odo = UnicycleOdometry(radius=r, noise=NoiseModel(position_per_metre=0.0, imu=spec))
+        bias = spec.gyro_turn_on * rng.standard_normal()
+        n = round(seconds * rate)
+        walk = np.cumsum(spec.gyro_random_walk / math.sqrt(rate) * rng.standard_normal(n + 1))
+        white = math.sqrt(variance) * rng.standard_normal(n + 1)
+        for k in range(n + 1):
+            state = odo.update(k / rate, 0.0, 0.0, 0.5 + bias + walk[k] + white[k], gyro_variance=variance)
+        errors.append(state.y + r * 0.5 * seconds)
+    np.testing.assert_allclose(np.var(errors), state.position_variance, rtol=0.2)
+    assert state.x == 0.0
