@@ -65,3 +65,11 @@ STAMPED_TYPES = frozenset({
     "diagnostic_msgs/msg/DiagnosticArray",
 })
 """Types whose header stamp is the message's sim time (used as the bag log time)."""
+
+ODOMETRY_METHODS = ("unicycle", "rolling")
+"""The odometry's estimators: the paper's eq. (5), and the rolling-contact kinematics."""
+ATTITUDE_SOURCES = ("auto", "imu", "filter")
+"""Where the rolling odometry takes the attitude from: the IMU's orientation when it gives one
+(auto), only the IMU's (imu: a raw IMU is refused), or its own filter always (filter)."""
+IMU_ORIENTATIONS = ("true", "none")
+"""What the simulated IMU's orientation field carries: the true attitude, or nothing (raw)."""

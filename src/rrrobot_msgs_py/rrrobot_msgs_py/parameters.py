@@ -12,7 +12,14 @@ from typing import Any
 
 import yaml
 
-from rrrobot_msgs_py.names import GAIT_NAMES, MODEL_NAMES
+from rrrobot_msgs_py.imu_noise import PRESETS
+from rrrobot_msgs_py.names import (
+    ATTITUDE_SOURCES,
+    GAIT_NAMES,
+    IMU_ORIENTATIONS,
+    MODEL_NAMES,
+    ODOMETRY_METHODS,
+)
 
 
 class ParameterValueError(ValueError):
@@ -65,6 +72,8 @@ class ParameterSpec:
                 raise ParameterValueError(f"{self.name} must be true or false, got {value!r}")
             return value
         if kind == "str":
+            if isinstance(value, bool) and str(value).lower() in self.choices:
+                value = str(value).lower()  # YAML reads the choice `true` as a boolean
             if not isinstance(value, str):
                 raise ParameterValueError(f"{self.name} must be a string, got {value!r}")
             if self.choices and value not in self.choices:
@@ -121,8 +130,31 @@ LOCKSTEP_PEER = ("The simulator steps in lockstep (set with its own lockstep; `-
                  "every node): every state is answered and the streams are keep-all, so a reader "
                  "that falls behind slows the stack instead of losing samples")
 
+IMU_FIGURES = (
+    ParameterSpec("imu_preset", "ideal", "IMU noise figures: ideal (exact) or consumer (a BMI088-class "
+                  "MEMS IMU after an at-rest turn-on calibration)", choices=tuple(PRESETS), read_only=True),
+    ParameterSpec("imu_gyro_noise_density", 0.0, "Gyro white noise (0: the preset's)", "rad/s/sqrt(Hz)",
+                  0.0, 1.0, read_only=True),
+    ParameterSpec("imu_gyro_random_walk", 0.0, "Gyro bias random walk (0: the preset's)",
+                  "rad/s^2/sqrt(Hz)", 0.0, 1.0, read_only=True),
+    ParameterSpec("imu_accel_noise_density", 0.0, "Accelerometer white noise (0: the preset's)",
+                  "m/s^2/sqrt(Hz)", 0.0, 10.0, read_only=True),
+    ParameterSpec("imu_accel_random_walk", 0.0, "Accelerometer bias random walk (0: the preset's)",
+                  "m/s^3/sqrt(Hz)", 0.0, 10.0, read_only=True),
+)
+"""The IMU's noise figures: the simulator adds that noise, the odometry propagates it."""
+
 SIMULATOR = _table(
     ParameterSpec("model", "roll_yaw", "Dynamics model", choices=MODEL_NAMES, read_only=True),
+    *IMU_FIGURES,
+    ParameterSpec("imu_gyro_bias", [], "Gyro turn-on bias (empty: drawn from the preset's spread)",
+                  "rad/s", -1.0, 1.0, length=3, read_only=True),
+    ParameterSpec("imu_accel_bias", [], "Accelerometer turn-on bias (empty: drawn from the preset's "
+                  "spread)", "m/s^2", -10.0, 10.0, length=3, read_only=True),
+    ParameterSpec("imu_seed", 0, "Seed of every IMU noise draw (same seed, same samples)", "",
+                  0, 2 ** 31 - 1, read_only=True),
+    ParameterSpec("imu_orientation", "true", "What the imu's orientation carries: the true attitude, "
+                  "or none (a raw IMU: covariance[0] = -1)", choices=IMU_ORIENTATIONS, read_only=True),
     ParameterSpec("physics_rate", 1000.0, "RK4 integration rate", "Hz", 10.0, 100000.0),
     ParameterSpec("publish_rate", 200.0, "State publication rate; in lockstep, the step rate",
                   "Hz", 1.0, 10000.0),
@@ -191,6 +223,14 @@ GAIT_CONTROLLER = _table(
 
 ODOMETRY = _table(
     ParameterSpec("lockstep", True, LOCKSTEP_PEER, read_only=True),
+    ParameterSpec("method", "unicycle", "Estimator: unicycle (the paper's eq. (5)) or rolling (the "
+                  "rolling-contact kinematics with pitch)", choices=ODOMETRY_METHODS, read_only=True),
+    ParameterSpec("attitude", "auto", "Rolling: attitude from the IMU's orientation when it has one "
+                  "(auto), only from it (imu), or from the gyro-accelerometer filter (filter)",
+                  choices=ATTITUDE_SOURCES, read_only=True),
+    ParameterSpec("rest_time", 0.0, "Rolling: seconds from the first IMU sample during which the robot "
+                  "is known to be at rest (gyro-bias calibration)", "s", 0.0, 600.0, read_only=True),
+    *IMU_FIGURES,
     ParameterSpec("radius", 0.2, "Rolling radius r in nu = r roll_rate (paper: b)", "m", 1e-4, 100.0),
     ParameterSpec("publish_rate", 200.0, "Maximum odom publication rate", "Hz", 1.0, 10000.0),
     ParameterSpec("odom_frame", "odom", "Fixed frame (REP-105)"),
@@ -267,6 +307,13 @@ def resolve(
     for name, value in assignments:
         node, _, short = name.rpartition(".")
         assign(node or None, short, value, f"-p {name}")
+    sim, odometry = values["simulator"], values["odometry"]
+    if sim["imu_orientation"] == "none" and odometry["method"] == "unicycle":
+        raise ParameterValueError("eq. (5) needs the IMU's orientation: with imu_orientation:=none "
+                                  "use method:=rolling")
+    if sim["imu_orientation"] == "none" and odometry["attitude"] == "imu":
+        raise ParameterValueError("imu_orientation:=none leaves attitude:=imu nothing to read: set "
+                                  "attitude:=auto or filter")
     return values
 
 

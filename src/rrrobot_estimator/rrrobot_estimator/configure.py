@@ -1,0 +1,38 @@
+"""The odometry's ROS parameters and messages mapped to its core, in one place for the node
+and the offline runner: parameter values -> :class:`Odometry`, sensor_msgs/Imu ->
+:class:`ImuSample`."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from rrrobot_estimator.odometry import ImuSample, Odometry
+from rrrobot_msgs_py import imu_noise
+from rrrobot_msgs_py.messages import ImuMsg
+
+NANOSECONDS = 1_000_000_000
+
+
+def odometry(values: Mapping[str, Any]) -> Odometry:
+    """The core for the ``odometry`` parameters (``rrrobot_msgs_py.parameters.ODOMETRY``)."""
+    return Odometry(values["method"], attitude=values["attitude"], radius=float(values["radius"]),
+                    imu=imu_noise.from_parameters(values), rest_time=float(values["rest_time"]))
+
+
+def sample(msg: ImuMsg) -> ImuSample:
+    """The message's values; a field flagged not provided (covariance[0] = -1) becomes None."""
+    return ImuSample(
+        time=msg.stamp_ns / NANOSECONDS,
+        orientation=None if msg.orientation_covariance[0] < 0.0 else msg.orientation,
+        angular_velocity=msg.angular_velocity,
+        specific_force=None if msg.linear_acceleration_covariance[0] < 0.0 else msg.linear_acceleration,
+        orientation_variance=_per_axis(msg.orientation_covariance),
+        angular_velocity_variance=_per_axis(msg.angular_velocity_covariance),
+        linear_acceleration_variance=_per_axis(msg.linear_acceleration_covariance),
+    )
+
+
+def _per_axis(covariance: Sequence[float]) -> float:
+    """Per-axis variance of a row-major 3 x 3 covariance (the diagonal's mean; 0 if flagged)."""
+    return max(0.0, (covariance[0] + covariance[4] + covariance[8]) / 3.0)
