@@ -8,11 +8,14 @@ the same seed gives the same samples, bit for bit, on every run.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rrrobot_msgs_py import imu_noise
 from rrrobot_msgs_py.imu_noise import ImuNoiseSpec
 
 Vector = tuple[float, float, float]
@@ -89,3 +92,57 @@ class ImuNoise:
 
 def _vector(values: NDArray[np.float64]) -> Vector:
     return (float(values[0]), float(values[1]), float(values[2]))
+
+
+@dataclass(frozen=True)
+class ImuReading:
+    """What the simulated IMU reports at one instant (SI units, base_link).
+
+    ``attitude`` (roll, pitch, yaw) is None for a raw IMU; ``specific_force`` is None where
+    the model has none (the pinned models). The variances are per axis, per sample.
+    """
+
+    attitude: tuple[float, float, float] | None
+    angular_velocity: Vector
+    specific_force: Vector | None
+    angular_velocity_variance: float
+    linear_acceleration_variance: float
+
+
+class ImuSensor:
+    """The simulator's IMU: exact values in, what the sensor reports out (``imu_*`` parameters).
+
+    Parameters
+    ----------
+    noise:
+        The noise model (its rate is the publish rate).
+    orientation:
+        Whether the orientation field carries the true attitude (``imu_orientation: true``).
+    """
+
+    def __init__(self, noise: ImuNoise, *, orientation: bool = True) -> None:
+        self.noise = noise
+        self.orientation = orientation
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any]) -> ImuSensor:
+        """From the simulator's parameters: the preset, explicit figures and biases, the seed."""
+        gyro_bias, accel_bias = values["imu_gyro_bias"], values["imu_accel_bias"]
+        noise = ImuNoise(imu_noise.from_parameters(values), float(values["publish_rate"]),
+                         int(values["imu_seed"]), gyro_bias=gyro_bias or None, accel_bias=accel_bias or None)
+        return cls(noise, orientation=values["imu_orientation"] == "true")
+
+    def reset(self) -> None:
+        self.noise.reset()
+
+    def read(self, attitude: tuple[float, float, float], angular_velocity: Sequence[float],
+             specific_force: Sequence[float] | None) -> ImuReading:
+        """One sample of the true attitude (rad), ω (rad/s) and specific force (m/s^2)."""
+        gyro, accel = self.noise.sample(angular_velocity, specific_force or (0.0, 0.0, 0.0))
+        return ImuReading(
+            attitude=attitude if self.orientation else None,
+            angular_velocity=gyro,
+            specific_force=None if specific_force is None else accel,
+            angular_velocity_variance=self.noise.angular_velocity_variance,
+            linear_acceleration_variance=self.noise.linear_acceleration_variance,
+        )

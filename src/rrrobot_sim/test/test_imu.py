@@ -11,7 +11,7 @@ import pytest
 
 from rrrobot_msgs_py import imu_noise
 from rrrobot_msgs_py.imu_noise import PRESETS, ImuNoiseSpec
-from rrrobot_sim.imu import ImuNoise
+from rrrobot_sim.imu import ImuNoise, ImuSensor
 
 RATE = 200.0
 
@@ -102,3 +102,23 @@ def test_bad_figures_refused(bad: float) -> None:
         ImuNoiseSpec(gyro_noise_density=bad)
     with pytest.raises(ValueError, match="rate"):
         ImuNoise(ImuNoiseSpec(), bad, 0)
+
+
+def test_sensor_from_the_simulator_parameters() -> None:
+    """Defaults: exact, with the true attitude; a raw consumer IMU with a given gyro bias."""
+    from rrrobot_msgs_py.parameters import resolve
+
+    sim = resolve([])["simulator"]
+    exact = ImuSensor.from_values(sim).read((0.1, -0.35, 0.2), (0.1, -0.2, 0.3), (0.0, 0.0, 9.81))
+    assert exact.attitude == (0.1, -0.35, 0.2) and exact.angular_velocity == (0.1, -0.2, 0.3)
+    assert exact.specific_force == (0.0, 0.0, 9.81) and exact.angular_velocity_variance == 0.0
+    sim = resolve([("imu_preset", "consumer"), ("imu_orientation", "none"), ("method", "rolling"),
+                   ("imu_gyro_bias", [0.01, 0.0, 0.0]), ("publish_rate", 100.0), ("control_rate", 100.0),
+                   ("imu_seed", 9)])["simulator"]
+    sensor = ImuSensor.from_values(sim)
+    raw = sensor.read((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None)
+    assert raw.attitude is None and raw.specific_force is None
+    assert sensor.noise.gyro_bias == (0.01, 0.0, 0.0) and sensor.noise.seed == 9
+    np.testing.assert_allclose(raw.angular_velocity_variance, 2.4e-4 ** 2 * 100.0)
+    sensor.reset()
+    assert sensor.read((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None) == raw
