@@ -116,9 +116,9 @@ def test_sensor_from_the_simulator_parameters() -> None:
                    ("imu_gyro_bias", [0.01, 0.0, 0.0]), ("publish_rate", 100.0), ("control_rate", 100.0),
                    ("imu_seed", 9)])["simulator"]
     sensor = ImuSensor.from_values(sim)
+    assert sensor.noise.gyro_bias == (0.01, 0.0, 0.0) and sensor.noise.seed == 9
     raw = sensor.read((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None)
     assert raw.attitude is None and raw.specific_force is None
-    assert sensor.noise.gyro_bias == (0.01, 0.0, 0.0) and sensor.noise.seed == 9
     np.testing.assert_allclose(raw.angular_velocity_variance, 2.4e-4 ** 2 * 100.0)
     sensor.reset()
     assert sensor.read((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None) == raw
