@@ -106,8 +106,12 @@ class RollingState:
         B in ``odom``, m (z is the hull radius).
     attitude:
         (roll, pitch, yaw), rad, R = Rz(yaw) Ry(pitch) Rx(roll); yaw unwrapped.
+    orientation:
+        R as a quaternion (x, y, z, w).
     velocity:
         B's velocity in ``odom``, m/s.
+    linear_velocity:
+        B's velocity in base_link, m/s (R^T velocity).
     angular_velocity:
         Bias-corrected body angular velocity in base_link, rad/s.
     gyro_bias:
@@ -121,7 +125,9 @@ class RollingState:
     time: float
     position: tuple[float, float, float]
     attitude: tuple[float, float, float]
+    orientation: tuple[float, float, float, float]
     velocity: tuple[float, float, float]
+    linear_velocity: tuple[float, float, float]
     angular_velocity: tuple[float, float, float]
     gyro_bias: tuple[float, float, float]
     distance: float
@@ -373,7 +379,9 @@ class RollingOdometry:
             time=time,
             position=(float(self._p[0]), float(self._p[1]), s.radius),
             attitude=(roll, pitch, self._yaw),
+            orientation=_quaternion(self._R),
             velocity=(float(velocity[0]), float(velocity[1]), 0.0),
+            linear_velocity=_vector(self._R.T @ velocity),
             angular_velocity=(float(rate[0]), float(rate[1]), float(rate[2])),
             gyro_bias=(float(self._bg[0]), float(self._bg[1]), float(self._bg[2])),
             distance=self._distance,
@@ -387,6 +395,31 @@ def _finite(what: str, values: Sequence[float], n: int) -> Array:
     if array.shape != (n,) or not np.all(np.isfinite(array)):
         raise OdometryError(f"{what} must be {n} finite numbers, got {tuple(values)}")
     return array
+
+
+def _vector(v: Array) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _quaternion(R: Array) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a rotation matrix, w >= 0 (Shepperd's method: the largest pivot)."""
+    trace = float(np.trace(R))
+    pivots = [trace, R[0, 0], R[1, 1], R[2, 2]]
+    k = int(np.argmax(pivots))
+    if k == 0:
+        w = 0.5 * math.sqrt(1.0 + trace)
+        q = ((R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w), w)
+    elif k == 1:
+        x = 0.5 * math.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = (x, (R[0, 1] + R[1, 0]) / (4 * x), (R[0, 2] + R[2, 0]) / (4 * x), (R[2, 1] - R[1, 2]) / (4 * x))
+    elif k == 2:
+        y = 0.5 * math.sqrt(1.0 - R[0, 0] + R[1, 1] - R[2, 2])
+        q = ((R[0, 1] + R[1, 0]) / (4 * y), y, (R[1, 2] + R[2, 1]) / (4 * y), (R[0, 2] - R[2, 0]) / (4 * y))
+    else:
+        z = 0.5 * math.sqrt(1.0 - R[0, 0] - R[1, 1] + R[2, 2])
+        q = ((R[0, 2] + R[2, 0]) / (4 * z), (R[1, 2] + R[2, 1]) / (4 * z), z, (R[1, 0] - R[0, 1]) / (4 * z))
+    sign = -1.0 if q[3] < 0.0 else 1.0
+    return (sign * float(q[0]), sign * float(q[1]), sign * float(q[2]), sign * float(q[3]))
 
 
 def _skew(v: Array) -> Array:

@@ -66,6 +66,7 @@ def test_exact_attitude_rolls_exactly(rocking: Trajectory) -> None:
     error = np.array([s.position for s in states]) - rocking.position
     assert np.abs(error).max() < 1e-9
     np.testing.assert_allclose([s.attitude for s in states], rocking.attitude, atol=1e-12)
+    np.testing.assert_allclose([s.orientation for s in states], rocking.quaternion, atol=1e-12)
     assert states[-1].distance > 0.01
 
 
@@ -156,3 +157,17 @@ def test_bad_samples_refused_state_kept() -> None:
         RollingSettings(radius=0.0)
     with pytest.raises(OdometryError, match="rest_time"):
         replace(RollingSettings(), rest_time=-1.0)
+
+
+def test_quaternion_of_any_rotation() -> None:
+    """Every pivot of the matrix-to-quaternion conversion, against the Euler-angle formula."""
+    from rrrobot_estimator.rolling import _euler_rotation, _quaternion
+    from rrrobot_estimator.synthetic import _quaternions
+
+    rng = np.random.default_rng(0)
+    angles = np.vstack([rng.uniform(-3.1, 3.1, (200, 3)) * (1.0, 0.5, 1.0),
+                        [[math.pi, 0.0, 0.0], [0.0, 0.0, math.pi], [math.pi, 0.0, math.pi / 2]]])
+    for (roll, pitch, yaw), q in zip(angles, _quaternions(angles), strict=True):
+        expected = q if q[3] >= 0 else -q
+        got = _quaternion(_euler_rotation(roll, pitch, yaw))
+        assert np.allclose(got, expected, atol=1e-12) or np.allclose(got, -expected, atol=1e-12)

@@ -40,6 +40,28 @@ def _diagonal(values: Sequence[float]) -> tuple[float, ...]:
     return tuple(values[i] if i == j else 0.0 for i in range(n) for j in range(n))
 
 
+def odometry_estimate(
+    stamp_ns: int,
+    position: Sequence[float],
+    orientation: Sequence[float],
+    linear: Sequence[float],
+    angular: Sequence[float],
+    pose_covariance: Sequence[float],
+    odom_frame: str = names.ODOM_FRAME,
+    base_frame: str = names.BASE_FRAME,
+) -> OdometryMsg:
+    """An estimate with its full 6 x 6 pose covariance (row-major, x y z roll pitch yaw);
+    ``orientation`` (x, y, z, w), twist in ``base_link`` (REP-105)."""
+    return OdometryMsg(
+        stamp_ns=stamp_ns, frame_id=odom_frame, child_frame_id=base_frame,
+        position=(position[0], position[1], position[2]),
+        orientation=(orientation[0], orientation[1], orientation[2], orientation[3]),
+        pose_covariance=tuple(pose_covariance), linear=(linear[0], linear[1], linear[2]),
+        angular=(angular[0], angular[1], angular[2]),
+        twist_covariance=_diagonal([SIMULATED_SENSOR_VARIANCE] * 6),
+    )
+
+
 def legs_of(msg: JointStateMsg, field: str) -> tuple[float, float]:
     """(leg 1, leg 2) entries of ``field`` (position, velocity, effort), matched by joint name.
 
