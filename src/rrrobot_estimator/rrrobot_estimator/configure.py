@@ -1,6 +1,6 @@
 """The odometry's ROS parameters and messages mapped to its core, in one place for the node
 and the offline runner: parameter values -> :class:`Odometry`, sensor_msgs/Imu ->
-:class:`ImuSample`."""
+:class:`ImuSample`, an estimate -> nav_msgs/Odometry."""
 
 from __future__ import annotations
 
@@ -8,8 +8,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from rrrobot_estimator.odometry import ImuSample, Odometry
-from rrrobot_msgs_py import imu_noise
-from rrrobot_msgs_py.messages import ImuMsg
+from rrrobot_estimator.rolling import RollingState
+from rrrobot_estimator.unicycle import OdometryState
+from rrrobot_msgs_py import conversions, imu_noise, names
+from rrrobot_msgs_py.messages import ImuMsg, OdometryMsg
 
 NANOSECONDS = 1_000_000_000
 
@@ -36,3 +38,16 @@ def sample(msg: ImuMsg) -> ImuSample:
 def _per_axis(covariance: Sequence[float]) -> float:
     """Per-axis variance of a row-major 3 x 3 covariance (the diagonal's mean; 0 if flagged)."""
     return max(0.0, (covariance[0] + covariance[4] + covariance[8]) / 3.0)
+
+
+def message(stamp_ns: int, state: OdometryState | RollingState, angular_velocity: Sequence[float],
+            odom_frame: str = names.ODOM_FRAME, base_frame: str = names.BASE_FRAME) -> OdometryMsg:
+    """``odom`` for an estimate: eq. (5)'s planar pose (twist: the IMU's ``angular_velocity``)
+    or the rolling pose with its full covariance (twist: the bias-corrected rates)."""
+    if isinstance(state, RollingState):
+        return conversions.odometry_estimate(stamp_ns, state.position, state.orientation,
+                                             state.linear_velocity, state.angular_velocity,
+                                             state.pose_covariance, odom_frame, base_frame)
+    return conversions.odometry(stamp_ns, state.x, state.y, state.roll, state.yaw, state.velocity,
+                                angular_velocity, state.position_variance, state.yaw_variance,
+                                odom_frame, base_frame)

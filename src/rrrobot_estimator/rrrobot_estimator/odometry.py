@@ -9,7 +9,7 @@ reason and what to set instead.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from rrrobot_estimator.rolling import RollingOdometry, RollingSettings, RollingState
 from rrrobot_estimator.unicycle import (
@@ -79,6 +79,11 @@ class Odometry:
     def reset(self) -> None:
         self.unicycle.reset()
         self.rolling.reset()
+
+    def set_radius(self, radius: float) -> None:
+        """A new rolling radius (m) from the next sample on; the estimate so far is kept."""
+        self.unicycle.radius = radius
+        self.rolling.settings = replace(self.rolling.settings, radius=radius)
 
     def update(self, sample: ImuSample) -> OdometryState | RollingState:
         """Integrate one sample.

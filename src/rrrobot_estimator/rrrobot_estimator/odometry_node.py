@@ -1,8 +1,10 @@
-"""The ``odometry`` node: eq. (5) from ``imu`` to ``odom`` (REP-105: odom -> base_link).
+"""The ``odometry`` node: ``imu`` to ``odom`` (REP-105: odom -> base_link) by eq. (5) or by the
+rolling-contact kinematics (parameter ``method``, see :mod:`rrrobot_estimator.odometry`).
 
-It publishes at most ``publish_rate`` odom messages per second of sim time. Time going back
-(a restarted simulator, a replayed or looped bag) starts the odometry afresh at the origin,
-said once per jump on /diagnostics.
+A sample the method cannot use (a raw IMU for eq. (5), say) is refused on /diagnostics with
+the reason and what to set. It publishes at most ``publish_rate`` odom messages per second
+of sim time. Time going back (a restarted simulator, a replayed or looped bag) starts the
+odometry afresh at the origin, said once per jump on /diagnostics.
 """
 
 from __future__ import annotations
@@ -12,8 +14,9 @@ from typing import Any
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
-from rrrobot_estimator.unicycle import OdometryError, UnicycleOdometry, roll_yaw_rates
-from rrrobot_msgs_py import conversions, names
+from rrrobot_estimator import configure
+from rrrobot_estimator.unicycle import OdometryError
+from rrrobot_msgs_py import names
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.messages import DiagnosticStatusMsg, ImuMsg
 from rrrobot_msgs_py.parameters import ODOMETRY
@@ -36,7 +39,7 @@ class OdometryNode(Node):
     def __init__(self) -> None:
         super().__init__("odometry")
         self.params = ParameterBinder(self, ODOMETRY, self._on_parameters)
-        self.odometry = UnicycleOdometry(radius=self.params.values["radius"])
+        self.odometry = configure.odometry(self.params.values)
         self.diagnostics = Diagnostics(self, "rrrobot_estimator")
         self._odom_pub = RawPublisher(self, names.ODOM, may_block=bool(self.params.values["lockstep"]),
                                       diagnostics=self.diagnostics)
@@ -45,12 +48,13 @@ class OdometryNode(Node):
         self.limiter = RateLimiter(self.params.values["publish_rate"])
         self.clock = TimeJump()
         v = self.params.values
-        self.get_logger().info(f"eq. (5) odometry, radius {v['radius']:g} m, "
+        method = "eq. (5)" if v["method"] == "unicycle" else f"rolling ({v['attitude']} attitude)"
+        self.get_logger().info(f"{method} odometry, radius {v['radius']:g} m, "
                                f"{v['odom_frame']} -> {v['base_frame']}")
 
     def _on_parameters(self, changes: dict[str, Any]) -> None:
         if "radius" in changes:
-            self.odometry.radius = changes["radius"]
+            self.odometry.set_radius(changes["radius"])
         if "publish_rate" in changes:
             self.limiter.rate = changes["publish_rate"]
 
@@ -63,9 +67,7 @@ class OdometryNode(Node):
                     DiagnosticStatusMsg.WARN, "time went back",
                     f"sim time jumped back to {msg.stamp_ns / NANOSECONDS:.3f} s (a restarted "
                     "simulator or a replayed bag): odometry starts afresh at the origin", msg.stamp_ns)
-            roll, yaw = conversions.roll_yaw_from_quaternion(msg.orientation)
-            roll_rate, yaw_rate = roll_yaw_rates(roll, msg.angular_velocity)
-            state = self.odometry.update(msg.stamp_ns / NANOSECONDS, roll, yaw, roll_rate, yaw_rate)
+            state = self.odometry.update(configure.sample(msg))
         except (CdrError, OdometryError) as exc:
             self.diagnostics.report(DiagnosticStatusMsg.WARN, "rejected imu", str(exc),
                                     self.limiter.last_ns or 0)
@@ -73,10 +75,8 @@ class OdometryNode(Node):
         if not self.limiter.accept(msg.stamp_ns):
             return
         v = self.params.values
-        self._odom_pub.publish(conversions.odometry(
-            msg.stamp_ns, state.x, state.y, state.roll, state.yaw, state.velocity,
-            msg.angular_velocity, state.position_variance, state.yaw_variance,
-            v["odom_frame"], v["base_frame"]).encode())
+        self._odom_pub.publish(configure.message(msg.stamp_ns, state, msg.angular_velocity,
+                                                 v["odom_frame"], v["base_frame"]).encode())
 
     def _restart(self) -> None:
         self.odometry.reset()
