@@ -10,7 +10,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rrrobot_estimator.unicycle import UnicycleOdometry
+from rrrobot_estimator import configure as estimator_configure
+from rrrobot_estimator.odometry import Odometry
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits.gaits import make_gait
 from rrrobot_msgs_py import parameters
@@ -148,8 +149,8 @@ class RunConfig:
             return (explicit[0], explicit[1])
         return start_pose(self.gait)
 
-    def make_odometry(self) -> UnicycleOdometry:
-        return UnicycleOdometry(radius=self.odometry["radius"])
+    def make_odometry(self) -> Odometry:
+        return estimator_configure.odometry(self.odometry)
 
     def flat(self) -> dict[str, str]:
         """``node.name`` -> value, the ``rrrobot`` bag metadata (re-simulation needs only this)."""

@@ -17,7 +17,9 @@ from numpy.typing import NDArray
 
 from rrrobot_bags import BagWriter
 from rrrobot_bringup.config import RunConfig
-from rrrobot_estimator.unicycle import roll_yaw_rates
+from rrrobot_estimator import configure as estimator_configure
+from rrrobot_estimator.rolling import RollingState
+from rrrobot_estimator.unicycle import OdometryState
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits.gaits import GaitError
 from rrrobot_msgs_py import conversions, names
@@ -26,6 +28,7 @@ from rrrobot_msgs_py.qos import TOPIC_QOS
 from rrrobot_msgs_py.timing import RateLimiter
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import rolling
+from rrrobot_sim.imu import ImuSensor
 from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, SimulationState
 
 RECORDED_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
@@ -111,6 +114,7 @@ def run_offline(
     simulation = sim_configure.simulation(sim_params, config.initial_legs())
     controller = gait_configure.controller(config.gait)
     odometry = config.make_odometry()
+    imu_sensor = ImuSensor.from_values(sim_params)
     odom_limiter = RateLimiter(odom_params["publish_rate"])
     step_ns = config.step_ns
     steps = round(duration * NANOSECONDS / step_ns)
@@ -130,26 +134,26 @@ def run_offline(
         t_ns = state.time_ns
         t = t_ns / NANOSECONDS
         omega = state.angular_velocity
-        est = odometry.update(t, state.roll, state.yaw, *_odometry_rates(state))
+        imu = sim_configure.imu_message(imu_sensor, state)
+        est = odometry.update(estimator_configure.sample(imu))
         torques, reference = controller.command(t, state.legs, state.leg_rates)
         position = state.position or (0.0, 0.0, 0.0)
         columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw,
-                      *reference.position, *torques, est.x, est.y, state.pitch, position[0], position[1])
+                      *reference.position, *torques, *_planar(est), state.pitch, position[0], position[1])
         if bag is not None:
             bag.write(clock_topic, t_ns, ClockMsg(t_ns).encode())
             bag.write(state_topic, t_ns, conversions.joint_state(
                 t_ns, model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
                 state.roll_rate, state.yaw_rate, state.pitch, state.pitch_rate).encode())
-            bag.write(imu_topic, t_ns, conversions.imu(t_ns, state.roll, state.yaw, omega, pitch=state.pitch,
-                                                       specific_force=state.specific_force).encode())
+            bag.write(imu_topic, t_ns, imu.encode())
             if state.position is not None and state.linear_velocity is not None:
                 bag.write(truth_topic, t_ns, conversions.ground_truth(
                     t_ns, state.position, state.roll, state.pitch, state.yaw, state.linear_velocity,
                     omega).encode())
             if odom_limiter.accept(t_ns):
-                bag.write(odom_topic, t_ns, conversions.odometry(
-                    t_ns, est.x, est.y, est.roll, est.yaw, est.velocity, omega, est.position_variance,
-                    est.yaw_variance, odom_params["odom_frame"], odom_params["base_frame"]).encode())
+                bag.write(odom_topic, t_ns, estimator_configure.message(
+                    t_ns, est, imu.angular_velocity, odom_params["odom_frame"],
+                    odom_params["base_frame"]).encode())
             bag.write(command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
             bag.write(reference_topic, t_ns, conversions.leg_reference(
                 t_ns, reference.position, reference.velocity).encode())
@@ -176,15 +180,11 @@ def run_offline(
     )
 
 
-def _odometry_rates(state: SimulationState) -> tuple[float, float]:
-    """(roll rate, yaw rate) as the odometry node derives them from the IMU sample.
-
-    The pinned models carry these rates exactly; the rolling model's IMU carries the body
-    angular velocity, which the node projects as if pitch were zero (eq. (5)'s assumption).
-    """
-    if state.position is None:
-        return state.angular_velocity[0], state.yaw_rate
-    return roll_yaw_rates(state.roll, state.angular_velocity)
+def _planar(estimate: OdometryState | RollingState) -> tuple[float, float]:
+    """x, y of an estimate, m."""
+    if isinstance(estimate, RollingState):
+        return estimate.position[0], estimate.position[1]
+    return estimate.x, estimate.y
 
 
 def summary(result: RunResult) -> dict[str, float | str]:

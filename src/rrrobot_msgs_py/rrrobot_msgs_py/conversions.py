@@ -109,18 +109,25 @@ def joint_state(
 
 def imu(stamp_ns: int, roll: float, yaw: float, angular_velocity: Sequence[float],
         frame_id: str = names.BASE_FRAME, *, pitch: float = 0.0,
-        specific_force: Sequence[float] | None = None) -> ImuMsg:
-    """Orientation and body rates known (simulated, exact); the specific force where the model
-    has one (the rolling model: +g on z at rest and level), otherwise flagged not provided."""
-    cov = _diagonal([SIMULATED_SENSOR_VARIANCE] * 3)
+        specific_force: Sequence[float] | None = None, orientation_provided: bool = True,
+        angular_velocity_variance: float = 0.0, linear_acceleration_variance: float = 0.0) -> ImuMsg:
+    """The simulated IMU: orientation unless not provided (a raw IMU: identity, covariance[0]
+    = -1), body rates, and the specific force where the model has one (the rolling model: +g on
+    z at rest and level), otherwise flagged not provided. The variances are per axis; an exact
+    sensor's (0) is reported as SIMULATED_SENSOR_VARIANCE (0 would mean unknown)."""
+    exact = _diagonal([SIMULATED_SENSOR_VARIANCE] * 3)
+    gyro = _diagonal([max(angular_velocity_variance, SIMULATED_SENSOR_VARIANCE)] * 3)
+    accel_cov = _diagonal([max(linear_acceleration_variance, SIMULATED_SENSOR_VARIANCE)] * 3)
     accel = (0.0, 0.0, 0.0) if specific_force is None else (
         specific_force[0], specific_force[1], specific_force[2])
     return ImuMsg(
-        stamp_ns=stamp_ns, frame_id=frame_id, orientation=quaternion(roll, yaw, pitch),
+        stamp_ns=stamp_ns, frame_id=frame_id,
+        orientation=quaternion(roll, yaw, pitch) if orientation_provided else (0.0, 0.0, 0.0, 1.0),
         angular_velocity=(angular_velocity[0], angular_velocity[1], angular_velocity[2]),
-        orientation_covariance=cov, angular_velocity_covariance=cov,
+        orientation_covariance=exact if orientation_provided else UNKNOWN_COVARIANCE,
+        angular_velocity_covariance=gyro,
         linear_acceleration=accel,
-        linear_acceleration_covariance=UNKNOWN_COVARIANCE if specific_force is None else cov,
+        linear_acceleration_covariance=UNKNOWN_COVARIANCE if specific_force is None else accel_cov,
     )
 
 

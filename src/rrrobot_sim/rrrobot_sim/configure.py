@@ -8,11 +8,14 @@ from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any
 
+from rrrobot_msgs_py import conversions
+from rrrobot_msgs_py.messages import ImuMsg
 from rrrobot_sim.actuator import LegDrive
+from rrrobot_sim.imu import ImuSensor
 from rrrobot_sim.models import Model
 from rrrobot_sim.parameters import RobotParameters
 from rrrobot_sim.rolling import RollingModel, RollingParameters
-from rrrobot_sim.simulation import Simulation
+from rrrobot_sim.simulation import Simulation, SimulationState
 
 DRIVE_PARAMETERS = {"torque_limit": "torque_limit", "max_leg_speed": "max_speed",
                     "joint_damping": "damping", "joint_friction": "coulomb"}
@@ -57,3 +60,12 @@ def leg_drive(values: Mapping[str, Any]) -> LegDrive:
 def simulation(values: Mapping[str, Any], initial_legs: tuple[float, float]) -> Simulation:
     return Simulation(model(values), physics_rate=values["physics_rate"], drive=leg_drive(values),
                       initial_legs=initial_legs)
+
+
+def imu_message(sensor: ImuSensor, state: SimulationState) -> ImuMsg:
+    """What the IMU publishes at ``state``: one sample of its noise, as sensor_msgs/Imu."""
+    r = sensor.read((state.roll, state.pitch, state.yaw), state.angular_velocity, state.specific_force)
+    return conversions.imu(state.time_ns, state.roll, state.yaw, r.angular_velocity, pitch=state.pitch,
+                           specific_force=r.specific_force, orientation_provided=r.orientation_provided,
+                           angular_velocity_variance=r.angular_velocity_variance,
+                           linear_acceleration_variance=r.linear_acceleration_variance)

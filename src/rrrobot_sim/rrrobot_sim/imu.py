@@ -98,11 +98,13 @@ def _vector(values: NDArray[np.float64]) -> Vector:
 class ImuReading:
     """What the simulated IMU reports at one instant (SI units, base_link).
 
-    ``attitude`` (roll, pitch, yaw) is None for a raw IMU; ``specific_force`` is None where
-    the model has none (the pinned models). The variances are per axis, per sample.
+    ``attitude`` (roll, pitch, yaw) is the true one, reported only if ``orientation_provided``
+    (a raw IMU's is not); ``specific_force`` is None where the model has none (the pinned
+    models). The variances are per axis, per sample.
     """
 
-    attitude: tuple[float, float, float] | None
+    attitude: tuple[float, float, float]
+    orientation_provided: bool
     angular_velocity: Vector
     specific_force: Vector | None
     angular_velocity_variance: float
@@ -132,15 +134,12 @@ class ImuSensor:
                          int(values["imu_seed"]), gyro_bias=gyro_bias or None, accel_bias=accel_bias or None)
         return cls(noise, orientation=values["imu_orientation"] == "true")
 
-    def reset(self) -> None:
-        self.noise.reset()
-
     def read(self, attitude: tuple[float, float, float], angular_velocity: Sequence[float],
              specific_force: Sequence[float] | None) -> ImuReading:
         """One sample of the true attitude (rad), ω (rad/s) and specific force (m/s^2)."""
         gyro, accel = self.noise.sample(angular_velocity, specific_force or (0.0, 0.0, 0.0))
         return ImuReading(
-            attitude=attitude if self.orientation else None,
+            attitude=attitude, orientation_provided=self.orientation,
             angular_velocity=gyro,
             specific_force=None if specific_force is None else accel,
             angular_velocity_variance=self.noise.angular_velocity_variance,

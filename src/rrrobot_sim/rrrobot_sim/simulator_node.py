@@ -56,6 +56,7 @@ from rrrobot_msgs_py.ros import (
     topic_qos,
 )
 from rrrobot_sim import configure
+from rrrobot_sim.imu import ImuSensor
 from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, CommandError, DivergenceError
 from rrrobot_sim.stepping import CommandWatchdog, Lockstep, LoopStatistics, command_torques
 
@@ -79,6 +80,7 @@ class SimulatorNode(Node):
         self.params = ParameterBinder(self, SIMULATOR, self._on_parameters, sim_time=self.SIM_TIME)
         v = self.params.values
         self.sim = configure.simulation(v, self._initial_legs(v))
+        self.imu = ImuSensor.from_values(v)
         self.diagnostics = Diagnostics(self, "rrrobot_sim")
         # Lockstep may wait for a slow reader (that is what makes recording lossless); a
         # wall-clock loop must not, so realtime publishes with a deep last-N history.
@@ -137,6 +139,8 @@ class SimulatorNode(Node):
             self.watchdog.timeout = merged["command_timeout"]
         if "initial_leg_angles" in changes:
             self.sim.initial_legs = self._initial_legs(merged)
+        if "publish_rate" in changes:  # the IMU's white noise per sample follows its rate
+            self.imu = ImuSensor.from_values(merged)
         if "publish_rate" in changes and not self.lockstep_mode:
             self.params.values.update(changes)  # the new timer period depends on it
             self._timer.cancel()
@@ -161,8 +165,7 @@ class SimulatorNode(Node):
         self._state_pub.publish(self._joint_states(), t)
         if self.params.values["publish_clock"]:
             self._clock_pub.publish(ClockMsg(t).encode(), t)
-        self._imu_pub.publish(conversions.imu(t, s.roll, s.yaw, s.angular_velocity, pitch=s.pitch,
-                                              specific_force=s.specific_force).encode(), t)
+        self._imu_pub.publish(configure.imu_message(self.imu, s).encode(), t)
         if self._truth_pub is not None and s.position is not None and s.linear_velocity is not None:
             self._truth_pub.publish(conversions.ground_truth(
                 t, s.position, s.roll, s.pitch, s.yaw, s.linear_velocity, s.angular_velocity).encode(), t)

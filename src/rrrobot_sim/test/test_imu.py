@@ -110,7 +110,8 @@ def test_sensor_from_the_simulator_parameters() -> None:
 
     sim = resolve([])["simulator"]
     exact = ImuSensor.from_values(sim).read((0.1, -0.35, 0.2), (0.1, -0.2, 0.3), (0.0, 0.0, 9.81))
-    assert exact.attitude == (0.1, -0.35, 0.2) and exact.angular_velocity == (0.1, -0.2, 0.3)
+    assert exact.orientation_provided and exact.attitude == (0.1, -0.35, 0.2)
+    assert exact.angular_velocity == (0.1, -0.2, 0.3)
     assert exact.specific_force == (0.0, 0.0, 9.81) and exact.angular_velocity_variance == 0.0
     sim = resolve([("imu_preset", "consumer"), ("imu_orientation", "none"), ("method", "rolling"),
                    ("imu_gyro_bias", [0.01, 0.0, 0.0]), ("publish_rate", 100.0), ("control_rate", 100.0),
@@ -118,7 +119,5 @@ def test_sensor_from_the_simulator_parameters() -> None:
     sensor = ImuSensor.from_values(sim)
     assert sensor.noise.gyro_bias == (0.01, 0.0, 0.0) and sensor.noise.seed == 9
     raw = sensor.read((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None)
-    assert raw.attitude is None and raw.specific_force is None
+    assert not raw.orientation_provided and raw.specific_force is None
     np.testing.assert_allclose(raw.angular_velocity_variance, 2.4e-4 ** 2 * 100.0)
-    sensor.reset()
-    assert sensor.read((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None) == raw
