@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from datetime import datetime
 from pathlib import Path
 
-from rrrobot_msgs_py.names import GAIT_NAMES, MODEL_NAMES
+from rrrobot_msgs_py.names import GAIT_NAMES, MODEL_NAMES, ODOMETRY_METHODS
 
 VIEW_HOST = "127.0.0.1"
 VIEW_PORT = 8765
@@ -33,6 +33,9 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
                         help=PARAMETER_HELP)
     parser.add_argument("--params", dest="params_files", action="append", default=[], metavar="FILE",
                         help="ROS params file (node: {ros__parameters: ...}; /** for all nodes)")
+    parser.add_argument("--second-odometry", choices=ODOMETRY_METHODS, metavar="METHOD",
+                        help="also run the odometry with this method (unicycle or rolling), on "
+                             "odom_METHOD, so one bag holds both")
 
 
 def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignore[no-untyped-def]
@@ -59,6 +62,18 @@ def _run_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
     return config
 
 
+def _second_odometry(args: argparse.Namespace, config) -> str | None:  # type: ignore[no-untyped-def]
+    """The ``--second-odometry`` method, checked against the IMU like the first."""
+    from rrrobot_msgs_py.parameters import check_odometry
+
+    method: str | None = args.second_odometry
+    if method is not None:
+        if method == config.odometry["method"]:
+            raise UsageError(f"--second-odometry {method} is the odometry's own method already")
+        check_odometry(config.simulator, {**config.odometry, "method": method})
+    return method
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from rrrobot_bringup.offline import default_duration, format_summary, run_offline, summary
     from rrrobot_bringup.progress import ProgressBar
@@ -75,13 +90,15 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     else:
         duration = default_duration(config, args.settle)
     output = None if args.no_record else Path(args.output or _default_output(config))
+    second = _second_odometry(args, config)
     bar = ProgressBar("simulate", enabled=not args.quiet)
     if output is not None:
         with _bag_writer(args, output, _run_metadata(config, "simulate")) as bag:
-            result = run_offline(config, duration, bag=bag, progress=bar.update)
+            result = run_offline(config, duration, bag=bag, progress=bar.update,
+                                 second_odometry=second)
         output = bag.path
     else:
-        result = run_offline(config, duration, progress=bar.update)
+        result = run_offline(config, duration, progress=bar.update, second_odometry=second)
     bar.close()
     print(f"rrrobot simulate: {config.gait['gait']} on {config.simulator['model']}, "
           f"{duration:.2f} s of sim time")
@@ -138,6 +155,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from rrrobot_bringup.progress import ProgressBar
 
     config = _run_config(args)
+    second = _second_odometry(args, config)
     if args.duration is not None and args.duration <= 0:
         raise UsageError(f"--duration must be > 0 s, got {args.duration}")
     if args.duration is None and config.gait["cycles"] > 0:
@@ -158,11 +176,12 @@ def cmd_launch(args: argparse.Namespace) -> int:
         with _bag_writer(args, Path(args.record), _run_metadata(config, "launch")) as bag:
             outcome = launch(config, duration=args.duration, realtime=args.realtime,
                              namespace=namespace, progress=bar.update, log_dir=log_dir, bag=bag,
-                             view_port=args.view)
+                             view_port=args.view, second_odometry=second)
         args.record = bag.path
     else:
         outcome = launch(config, duration=args.duration, realtime=args.realtime, namespace=namespace,
-                         progress=bar.update, log_dir=log_dir, view_port=args.view)
+                         progress=bar.update, log_dir=log_dir, view_port=args.view,
+                         second_odometry=second)
     bar.close()
     print(f"stopped: {outcome.reason}")
     if outcome.result is None:

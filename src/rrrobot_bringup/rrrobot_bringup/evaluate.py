@@ -89,7 +89,7 @@ def read_tracks(path: str | Path, truth: str = names.GROUND_TRUTH) -> tuple[Trac
     result = [tracks[t] for t in sorted(estimates)]
     methods = _methods(reader)
     imu = names.resolve(names.IMU)
-    if "unicycle" not in methods.values() and imu in topics:
+    if "unicycle" not in {methods.get(t) for t in estimates} and imu in topics:
         eq5 = _eq5_track(reader, imu, float(reader.info.run_parameters.get("odometry.radius", "0.2")))
         if eq5 is not None:
             result.append(eq5)
@@ -99,8 +99,8 @@ def read_tracks(path: str | Path, truth: str = names.GROUND_TRUTH) -> tuple[Trac
 def _methods(reader: BagReader) -> dict[str, str]:
     """Odometry topic -> estimator, from the run's parameters (``odometry.method``)."""
     params = reader.info.run_parameters
-    method = params.get("odometry.method", "unicycle")
-    return {names.resolve(names.ODOM): method}
+    methods = {names.resolve(topic): method for method, topic in names.SECOND_ODOM.items()}
+    return {**methods, names.resolve(names.ODOM): params.get("odometry.method", "unicycle")}
 
 
 def _label(track: Track, methods: dict[str, str]) -> Track:

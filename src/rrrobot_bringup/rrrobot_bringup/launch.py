@@ -16,7 +16,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -77,8 +77,10 @@ def write_params_files(values: dict[str, dict[str, Any]], directory: Path) -> di
     return files
 
 
-def node_command(node: str, params_file: Path, namespace: str) -> list[str]:
+def node_command(node: str, params_file: Path, namespace: str, remaps: Sequence[str] = ()) -> list[str]:
     command = [sys.executable, "-m", NODES[node], "--ros-args", "--params-file", str(params_file)]
+    for remap in remaps:
+        command += ["-r", remap]
     if namespace:
         command += ["-r", f"__ns:={namespace}"]
     return command
@@ -171,7 +173,7 @@ class Monitor:
     """
 
     def __init__(self, namespace: str, config: RunConfig, bag: BagWriter | None = None,
-                 end_ns: int | None = None) -> None:
+                 end_ns: int | None = None, second_odometry: str | None = None) -> None:
         from rclpy.node import Node
 
         from rrrobot_bringup.recorder import STACK_TOPICS, Recorder, count_matches
@@ -193,7 +195,9 @@ class Monitor:
         self.matched: dict[str, int] = {}
         """Publishers each of the monitor's subscriptions is matched with (resolved topics)."""
         # Only the rolling model has a position to publish as ground truth.
-        extra = (names.GROUND_TRUTH,) if config.simulator["model"] == "rolling" else ()
+        extra: tuple[str, ...] = (names.GROUND_TRUTH,) if config.simulator["model"] == "rolling" else ()
+        if second_odometry is not None:
+            extra += (names.SECOND_ODOM[second_odometry],)
         if bag is not None:
             self.recorder = Recorder(self.node, bag, STACK_TOPICS + extra, namespace,
                                      on_message=self.handle, announce=False, end_ns=end_ns)
@@ -279,9 +283,14 @@ def launch(
     log_dir: Path | None = None,
     bag: BagWriter | None = None,
     view_port: int | None = None,
+    second_odometry: str | None = None,
 ) -> LaunchOutcome:
     """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary;
-    with ``view_port``, also ``rrrobot view`` on that port."""
+    with ``view_port``, also ``rrrobot view`` on that port.
+
+    ``second_odometry`` (a method) starts a second odometry node, ``odometry_METHOD``, with
+    that method and otherwise the same parameters, publishing on ``names.SECOND_ODOM``.
+    """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -289,12 +298,21 @@ def launch(
 
     values = node_parameters(config, realtime)
     with tempfile.TemporaryDirectory(prefix="rrrobot-launch-") as tmp:
+        commands = {}
+        if second_odometry is not None:
+            values[f"odometry_{second_odometry}"] = {**values["odometry"], "method": second_odometry}
         files = write_params_files(values, Path(tmp))
+        for node in ("odometry", "gait_controller", "robot_markers", "simulator"):
+            commands[node] = node_command(node, files[node], namespace)
+        if second_odometry is not None:
+            second = f"odometry_{second_odometry}"
+            commands[second] = node_command("odometry", files[second], namespace, (
+                f"__node:={second}", f"{names.ODOM}:={names.SECOND_ODOM[second_odometry]}"))
         logs = log_dir or Path(tmp)
         logs.mkdir(parents=True, exist_ok=True)
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
         end_ns = None if duration is None else round(duration * NANOSECONDS)
-        monitor = Monitor(namespace, config, bag, end_ns)
+        monitor = Monitor(namespace, config, bag, end_ns, second_odometry)
         executor = make_executor()
         executor.add_node(monitor.node)
         processes: dict[str, subprocess.Popen[bytes]] = {}
@@ -302,12 +320,12 @@ def launch(
         stop = StopRequest()
         previous = (signal.signal(signal.SIGINT, stop), signal.signal(signal.SIGTERM, stop))
         try:
-            for node in ("odometry", "gait_controller", "robot_markers", "simulator"):
+            for node, command in commands.items():
                 log = (logs / f"{node}.log").open("wb")
                 # Own sessions keep a terminal's Ctrl-C from reaching the nodes before the
                 # launcher stops them in order; PARENT_ENV makes each die with the launcher.
                 processes[node] = subprocess.Popen(
-                    node_command(node, files[node], namespace), stdout=log, stderr=subprocess.STDOUT,
+                    command, stdout=log, stderr=subprocess.STDOUT,
                     env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
             if view_port is not None:
                 log = (logs / "view.log").open("wb")
@@ -315,7 +333,8 @@ def launch(
                     view_command(view_port, namespace), stdout=log, stderr=subprocess.STDOUT,
                     env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
             _start_when_connected(monitor, executor, namespace, bag is not None, processes, stop,
-                                  ground_truth=config.simulator["model"] == "rolling")
+                                  ground_truth=config.simulator["model"] == "rolling",
+                                  second_odometry=second_odometry)
             last_flush = time.monotonic()
             while not stop.requested:
                 executor.spin_once(timeout_sec=0.05)
@@ -359,7 +378,7 @@ endpoints of a discovered pair takes a little longer than discovering them."""
 
 def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recording: bool,
                           processes: dict[str, subprocess.Popen[bytes]], stop: Any, *,
-                          ground_truth: bool = False) -> None:
+                          ground_truth: bool = False, second_odometry: str | None = None) -> None:
     """Wait until every node's publishers and subscriptions are in the graph and the monitor's
     own subscriptions are matched with their publishers, then unpause: the first sample of
     every stream then reaches every reader."""
@@ -377,6 +396,12 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recor
     if ground_truth:  # the simulator's; the monitor's and the marker node's subscriptions
         needed_subscribers[r(names.GROUND_TRUTH)] = 2
         needed_publishers[r(names.GROUND_TRUTH)] = 1
+    if second_odometry is not None:  # its imu and clock subscriptions, its odom, the recorder's
+        needed_subscribers[r(names.IMU)] += 1
+        needed_subscribers[names.CLOCK] += 1
+        needed_publishers[r(names.SECOND_ODOM[second_odometry])] = 1
+        if recording:
+            needed_subscribers[r(names.SECOND_ODOM[second_odometry])] = 1
     deadline = time.monotonic() + CONNECT_TIMEOUT
     while not stop.requested:
         executor.spin_once(timeout_sec=0.05)

@@ -107,14 +107,22 @@ def run_offline(
     *,
     bag: BagWriter | None = None,
     progress: Progress | None = None,
+    second_odometry: str | None = None,
 ) -> RunResult:
-    """Simulate ``duration`` sim seconds; write every message to ``bag`` if given."""
+    """Simulate ``duration`` sim seconds; write every message to ``bag`` if given.
+
+    ``second_odometry`` (a method) runs a second odometry beside the first, on
+    ``names.SECOND_ODOM[method]``, with the same parameters otherwise.
+    """
     sim_params, odom_params = config.simulator, config.odometry
     model_name = sim_params["model"]
     simulation = sim_configure.simulation(sim_params, config.initial_legs())
     controller = gait_configure.controller(config.gait)
     odometry = config.make_odometry()
     imu_sensor = ImuSensor.from_values(sim_params)
+    second = None if second_odometry is None else (
+        names.resolve(names.SECOND_ODOM[second_odometry]),
+        estimator_configure.odometry({**odom_params, "method": second_odometry}))
     odom_limiter = RateLimiter(odom_params["publish_rate"])
     step_ns = config.step_ns
     steps = round(duration * NANOSECONDS / step_ns)
@@ -124,6 +132,9 @@ def run_offline(
     truth_topic = names.resolve(names.GROUND_TRUTH)
     if bag is not None:
         for topic in RECORDED_TOPICS + (ROLLING_TOPICS if has_position else ()):
+            bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+        if second_odometry is not None:
+            topic = names.SECOND_ODOM[second_odometry]
             bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
     columns = np.empty((steps + 1, 16))
     state: SimulationState = simulation.state
@@ -135,7 +146,9 @@ def run_offline(
         t = t_ns / NANOSECONDS
         omega = state.angular_velocity
         imu = sim_configure.imu_message(imu_sensor, state)
-        est = odometry.update(estimator_configure.sample(imu))
+        sample = estimator_configure.sample(imu)
+        est = odometry.update(sample)
+        second_est = None if second is None else second[1].update(sample)
         torques, reference = controller.command(t, state.legs, state.leg_rates)
         position = state.position or (0.0, 0.0, 0.0)
         columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw,
@@ -154,6 +167,10 @@ def run_offline(
                 bag.write(odom_topic, t_ns, estimator_configure.message(
                     t_ns, est, imu.angular_velocity, odom_params["odom_frame"],
                     odom_params["base_frame"]).encode())
+                if second is not None and second_est is not None:
+                    bag.write(second[0], t_ns, estimator_configure.message(
+                        t_ns, second_est, imu.angular_velocity, odom_params["odom_frame"],
+                        odom_params["base_frame"]).encode())
             bag.write(command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
             bag.write(reference_topic, t_ns, conversions.leg_reference(
                 t_ns, reference.position, reference.velocity).encode())

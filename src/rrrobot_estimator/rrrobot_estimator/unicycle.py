@@ -23,11 +23,10 @@ import math
 from dataclasses import dataclass, field
 
 from rrrobot_msgs_py.imu_noise import ImuNoiseSpec
+from rrrobot_msgs_py.parameters import ODOMETRY
 
 EXACT_VARIANCE = 1e-12
 """A sample variance at or below this marks an exact (simulated) measurement: no noise."""
-
-from rrrobot_msgs_py.parameters import ODOMETRY
 
 
 class OdometryError(ValueError):

@@ -71,5 +71,8 @@ ODOMETRY_METHODS = ("unicycle", "rolling")
 ATTITUDE_SOURCES = ("auto", "imu", "filter")
 """Where the rolling odometry takes the attitude from: the IMU's orientation when it gives one
 (auto), only the IMU's (imu: a raw IMU is refused), or its own filter always (filter)."""
+SECOND_ODOM = {method: f"{ODOM}_{method}" for method in ODOMETRY_METHODS}
+"""Where a second odometry of another method publishes beside ``odom`` (side by side)."""
+TOPIC_TYPES.update({topic: TOPIC_TYPES[ODOM] for topic in SECOND_ODOM.values()})
 IMU_ORIENTATIONS = ("true", "none")
 """What the simulated IMU's orientation field carries: the true attitude, or nothing (raw)."""

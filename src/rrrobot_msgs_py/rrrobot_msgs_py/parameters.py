@@ -273,6 +273,16 @@ FileParameters = tuple[str, str | None, Mapping[str, Any]]
 node that declares each name (node None: a wildcard section)."""
 
 
+def check_odometry(simulator: Mapping[str, Any], odometry: Mapping[str, Any]) -> None:
+    """Refuse an odometry that cannot read the simulated IMU (ParameterValueError, the reason)."""
+    if simulator["imu_orientation"] == "none" and odometry["method"] == "unicycle":
+        raise ParameterValueError("eq. (5) needs the IMU's orientation: with imu_orientation:=none "
+                                  "use method:=rolling")
+    if simulator["imu_orientation"] == "none" and odometry["attitude"] == "imu":
+        raise ParameterValueError("imu_orientation:=none leaves attitude:=imu nothing to read: set "
+                                  "attitude:=auto or filter")
+
+
 def resolve(
     assignments: Iterable[tuple[str, Any]],
     files: Iterable[FileParameters] = (),
@@ -307,13 +317,7 @@ def resolve(
     for name, value in assignments:
         node, _, short = name.rpartition(".")
         assign(node or None, short, value, f"-p {name}")
-    sim, odometry = values["simulator"], values["odometry"]
-    if sim["imu_orientation"] == "none" and odometry["method"] == "unicycle":
-        raise ParameterValueError("eq. (5) needs the IMU's orientation: with imu_orientation:=none "
-                                  "use method:=rolling")
-    if sim["imu_orientation"] == "none" and odometry["attitude"] == "imu":
-        raise ParameterValueError("imu_orientation:=none leaves attitude:=imu nothing to read: set "
-                                  "attitude:=auto or filter")
+    check_odometry(values["simulator"], values["odometry"])
     return values
 
 

@@ -82,6 +82,7 @@ TOPIC_QOS = {
     # with depth 10) still gets every frame, and the marker node never waits for it.
     names.ROBOT_MARKERS: QosSpec(depth=NON_BLOCKING_DEPTH),
     names.GOAL_POSE: QosSpec(depth=10),
+    **{topic: STATE for topic in names.SECOND_ODOM.values()},
 }
 
 VIEWER = QosSpec(reliability="best_effort", depth=NON_BLOCKING_DEPTH)
