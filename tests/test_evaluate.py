@@ -37,7 +37,7 @@ def run_bag(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, n
         tr.angular_velocity.shape) + 5e-5
     accel = tr.specific_force + spec.accel_noise_density * math.sqrt(RATE) * rng.standard_normal(
         tr.specific_force.shape)
-    odo = RollingOdometry(RollingSettings(noise=spec, rest_time=2.0))
+    odo = RollingOdometry(RollingSettings(noise=spec, rest=(0.0, 2.0)))
     path = tmp_path_factory.mktemp("evaluate") / "run.mcap"
     estimate = []
     with BagWriter(path, run_metadata={"odometry.method": "rolling"}) as bag:

@@ -69,3 +69,26 @@ def test_refusals_are_one_line(tmp_path: Path) -> None:
                          (("-p", "method:=kalman"), "method='kalman' is not valid")):
         out = simulate(*args)
         assert out.returncode == 2 and reason in out.stderr and out.stderr.count("\n") == 1, out.stderr
+
+
+def test_gyro_bias_calibrated_at_rest_before_the_gait(tmp_path: Path) -> None:
+    """start_delay 10 s: the legs held by their PD sag under gravity at first and the body
+    rocks (damped); from 7 s on it is at rest to 2e-6 rad/s (the ideal gyro), a fiftieth of
+    the turn-on bias. With rest_window [7, 10] the rolling odometry's bias estimate then holds
+    the consumer gyro's bias within 3 sigma of what 3 s of its white noise and the prior allow."""
+    from rrrobot_sim.imu import ImuSensor
+
+    settings = {"start_delay": 10.0, "rest_window": [7.0, 10.0], "method": "rolling"}
+    ideal = record(tmp_path / "ideal.mcap", 10.0, **settings)
+    rest = [ImuMsg.decode(m).angular_velocity for m in imu_bytes(ideal)][1400:]
+    assert np.abs(rest).max() < 2e-6
+    noisy = {**settings, "imu_preset": "consumer", "imu_orientation": "none", "imu_seed": 2}
+    config = RunConfig.from_cli([], [], {**ROLLING, **noisy})
+    odometry = config.make_odometry()
+    from rrrobot_estimator import configure
+
+    for data in imu_bytes(record(tmp_path / "noisy.mcap", 10.0, **noisy)):
+        state = odometry.update(configure.sample(ImuMsg.decode(data)))
+    true_bias = ImuSensor.from_values(config.simulator).noise.gyro_bias
+    sigma = 1.0 / np.sqrt(1.0 / 1e-4 ** 2 + 600 / (2.4e-4 ** 2 * 200.0))
+    assert np.all(np.abs(np.subtract(state.gyro_bias, true_bias)) < 3 * sigma)  # type: ignore[union-attr]

@@ -19,7 +19,11 @@ NANOSECONDS = 1_000_000_000
 def odometry(values: Mapping[str, Any]) -> Odometry:
     """The core for the ``odometry`` parameters (``rrrobot_msgs_py.parameters.ODOMETRY``)."""
     return Odometry(values["method"], attitude=values["attitude"], radius=float(values["radius"]),
-                    imu=imu_noise.from_parameters(values), rest_time=float(values["rest_time"]))
+                    imu=imu_noise.from_parameters(values), rest=_window(values["rest_window"]))
+
+
+def _window(values: Sequence[float]) -> tuple[float, float]:
+    return (float(values[0]), float(values[1])) if values else (0.0, 0.0)
 
 
 def sample(msg: ImuMsg) -> ImuSample:

@@ -55,14 +55,16 @@ class Odometry:
     imu:
         The IMU's noise figures (bias walks and turn-on spreads; white noise comes with each
         sample).
-    rest_time:
-        Seconds at rest after the first sample (gyro bias calibration; ``rolling`` only).
+    rest:
+        (begin, end) s after the first sample: the robot at rest (gyro bias calibration;
+        ``rolling`` only).
     gravity:
         m/s^2 (``rolling`` with its own filter).
     """
 
     def __init__(self, method: str = "unicycle", *, attitude: str = "auto", radius: float = 0.2,
-                 imu: ImuNoiseSpec | None = None, rest_time: float = 0.0, gravity: float = 9.81) -> None:
+                 imu: ImuNoiseSpec | None = None, rest: tuple[float, float] = (0.0, 0.0),
+                 gravity: float = 9.81) -> None:
         if method not in ODOMETRY_METHODS:
             raise OdometryError(f"unknown odometry method {method!r}; "
                                 f"use one of {', '.join(ODOMETRY_METHODS)}")
@@ -74,7 +76,7 @@ class Odometry:
         spec = imu or ImuNoiseSpec()
         self.unicycle = UnicycleOdometry(radius=radius, noise=NoiseModel(imu=spec))
         self.rolling = RollingOdometry(RollingSettings(radius=radius, gravity=gravity, noise=spec,
-                                                       rest_time=rest_time))
+                                                       rest=rest))
 
     def reset(self) -> None:
         self.unicycle.reset()

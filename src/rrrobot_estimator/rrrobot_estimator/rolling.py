@@ -20,10 +20,11 @@ every sample. The rocking acceleration of B is therefore part of the model, not 
 disturbance of the gravity direction (a complementary filter that reads gravity off the
 accelerometer would see the rocking as tens of mrad of tilt), and tilt and the horizontal
 gyro bias stay observable while the robot moves; imu_tools' steady-state bias update, which
-waits for the robot to stop, never fires on a robot that always rocks. Until ``rest_time``
-after the first sample the robot is taken to be at rest: zero-rate updates estimate all three
-gyro biases. Nothing observes the heading: yaw comes from the gyro alone and its variance
-grows without bound, as the reported covariance says.
+waits for the robot to stop, never fires on a robot that always rocks. Within ``rest`` (a
+window of time after the first sample, before the gait starts) the robot is taken to be at
+rest: zero-rate updates estimate all three gyro biases. Nothing observes the heading: yaw
+comes from the gyro alone and its variance grows without bound, as the reported covariance
+says.
 
 With the IMU's orientation the same error model runs over attitude (re-measured every sample,
 with the message's variance), position and gyro bias only.
@@ -75,23 +76,24 @@ class RollingSettings:
     noise:
         The IMU's bias random walks and turn-on spreads (its white noise comes with each
         sample).
-    rest_time:
-        Seconds after the first sample during which the robot is known to be at rest (gyro
-        bias calibration); 0 for none.
+    rest:
+        (begin, end), seconds after the first sample: while the robot is known to be at rest
+        (gyro bias calibration); (0, 0) for never.
     """
 
     radius: float = 0.2
     gravity: float = 9.81
     noise: ImuNoiseSpec = field(default_factory=ImuNoiseSpec)
-    rest_time: float = 0.0
+    rest: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in ("radius", "gravity"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise OdometryError(f"{name} must be > 0, got {value}")
-        if not (math.isfinite(self.rest_time) and self.rest_time >= 0.0):
-            raise OdometryError(f"rest_time must be >= 0 s, got {self.rest_time}")
+        begin, end = self.rest
+        if not (math.isfinite(begin) and math.isfinite(end) and 0.0 <= begin <= end):
+            raise OdometryError(f"rest window must be 0 <= begin <= end s, got {self.rest}")
 
 
 @dataclass(frozen=True)
@@ -236,7 +238,7 @@ class RollingOdometry:
                 raise OdometryError(f"IMU time went backwards: {time} s after {self._last[0]} s")
             self._propagate(dt, omega, measured, force)
             self._orientation_variance = (self._orientation_variance[0], variance)
-        if time - self._start < self.settings.rest_time:
+        if self.settings.rest[0] <= time - self._start < self.settings.rest[1]:
             self._zero_rate_update(omega)
         if self._raw:
             self._constraint_update(omega)

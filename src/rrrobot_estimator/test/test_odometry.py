@@ -55,10 +55,11 @@ def test_message_flags_become_none() -> None:
 
 
 def test_parameters_configure_and_contradictions_refused() -> None:
-    values = parameters.resolve([("method", "rolling"), ("imu_preset", "consumer"), ("rest_time", 2.0)])
+    values = parameters.resolve([("method", "rolling"), ("imu_preset", "consumer"),
+                                 ("rest_window", [1.0, 2.0])])
     assert values["simulator"]["imu_preset"] == values["odometry"]["imu_preset"] == "consumer"
     core = configure.odometry(values["odometry"])
-    assert core.method == "rolling" and core.rolling.settings.rest_time == 2.0
+    assert core.method == "rolling" and core.rolling.settings.rest == (1.0, 2.0)
     assert core.rolling.settings.noise.gyro_random_walk == 1e-5
     assert parameters.resolve([("imu_orientation", True)])["simulator"]["imu_orientation"] == "true"
     with pytest.raises(parameters.ParameterValueError, match="method:=rolling"):

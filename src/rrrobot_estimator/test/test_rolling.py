@@ -85,7 +85,7 @@ def test_without_pitch_it_is_eq5() -> None:
 
 def test_raw_ideal_imu_filter_tracks(rocking: Trajectory) -> None:
     """No orientation, ideal IMU: the filter's attitude and the path stay within 1e-5."""
-    states = run(RollingOdometry(RollingSettings(rest_time=2.0)), rocking, raw=True)
+    states = run(RollingOdometry(RollingSettings(rest=(0.0, 2.0))), rocking, raw=True)
     error = np.array([s.position for s in states]) - rocking.position
     assert np.abs(error).max() < 1e-5
     np.testing.assert_allclose(states[-1].attitude[:2], rocking.attitude[-1, :2], atol=1e-5)
@@ -96,7 +96,7 @@ def test_rest_calibrates_the_gyro_bias(rocking: Trajectory) -> None:
     samples' mean (a Bayesian average), and the estimate lies within 3 sigma of the truth."""
     spec = PRESETS["consumer"]
     gyro, _ = noisy(rocking, spec, 3)
-    states = run(RollingOdometry(RollingSettings(rest_time=2.0, noise=spec)), rocking, raw=False, gyro=gyro,
+    states = run(RollingOdometry(RollingSettings(rest=(0.0, 2.0), noise=spec)), rocking, raw=False, gyro=gyro,
                  spec=spec)
     at_rest_end = states[400]
     expected = 1.0 / math.sqrt(1.0 / spec.gyro_turn_on ** 2 + 400 / spec.gyro_sample_variance(RATE))
@@ -115,7 +115,7 @@ def test_consumer_raw_imu_covariance_is_consistent() -> None:
     spec = PRESETS["consumer"]
     tr = trajectory(Rocking(), 8.0, RATE)
     inside, nees = 0, []
-    settings = RollingSettings(rest_time=2.0, noise=spec)
+    settings = RollingSettings(rest=(0.0, 2.0), noise=spec)
     for seed in range(20):
         gyro, accel = noisy(tr, spec, seed)
         final = run(RollingOdometry(settings), tr, raw=True, gyro=gyro, accel=accel, spec=spec)[-1]
@@ -155,8 +155,8 @@ def test_bad_samples_refused_state_kept() -> None:
         RollingOdometry().update(0.0, (0.0, 0.0, 0.0))
     with pytest.raises(OdometryError, match="radius"):
         RollingSettings(radius=0.0)
-    with pytest.raises(OdometryError, match="rest_time"):
-        replace(RollingSettings(), rest_time=-1.0)
+    with pytest.raises(OdometryError, match="rest window"):
+        replace(RollingSettings(), rest=(2.0, 1.0))
 
 
 def test_quaternion_of_any_rotation() -> None:

@@ -28,4 +28,4 @@ def gait3_settings(values: Mapping[str, Any]) -> Gait3Settings:
 
 def controller(values: Mapping[str, Any]) -> GaitController:
     return GaitController(values["gait"], cycles=values["cycles"], gait3=gait3_settings(values),
-                          gains=gains(values))
+                          gains=gains(values), start_delay=float(values["start_delay"]))

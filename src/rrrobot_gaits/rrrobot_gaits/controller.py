@@ -26,13 +26,17 @@ class _Schedule:
     begin: float
     transition: TransitionMove | None
     transition_begin: float
+    hold: tuple[float, float]
+    """Where the legs stay before ``transition_begin`` (the start delay)."""
 
 
 class GaitController:
     """Tracks the selected gait with a PD law; all times are seconds of (simulated) time.
 
     A newly selected gait starts with a rest-to-rest move from the legs' current pose to its
-    start pose (both legs together, peak rate 1 rad/s), then runs from its own t = 0.
+    start pose (both legs together, peak rate 1 rad/s), then runs from its own t = 0. The first
+    gait waits ``start_delay`` seconds with the legs held where they are (a robot at rest while
+    its IMU calibrates).
     """
 
     def __init__(
@@ -42,7 +46,11 @@ class GaitController:
         cycles: int = 0,
         gait3: Gait3Settings | None = None,
         gains: PDGains | None = None,
+        start_delay: float = 0.0,
     ) -> None:
+        if not (math.isfinite(start_delay) and start_delay >= 0.0):
+            raise GaitError(f"start_delay must be >= 0 s, got {start_delay}")
+        self.start_delay = start_delay
         self.gait3 = gait3 or Gait3Settings()
         self.cycles = cycles
         self.pd = PDController(gains)
@@ -101,13 +109,14 @@ class GaitController:
         gait = make_gait("manual", pose=(float(targets[0]), float(targets[1])))
         self._start(gait, t, current)
 
-    def _start(self, gait: Gait, t: float, pose: tuple[float, float]) -> None:
+    def _start(self, gait: Gait, t: float, pose: tuple[float, float], delay: float = 0.0) -> None:
         transition = None
-        begin = t
+        start = t + delay
+        begin = start
         if max(abs(a - b) for a, b in zip(pose, gait.start_pose, strict=True)) > POSE_TOLERANCE:
             transition = TransitionMove(pose, gait.start_pose, transition_time(pose, gait.start_pose))
-            begin = t + transition.duration
-        self._schedule = _Schedule(gait, begin, transition, t)
+            begin = start + transition.duration
+        self._schedule = _Schedule(gait, begin, transition, start, (float(pose[0]), float(pose[1])))
 
     def gait_time(self, t: float) -> float:
         """Seconds since the current gait proper started (negative during the joining move)."""
@@ -124,6 +133,8 @@ class GaitController:
         if self._schedule is None:
             raise GaitError("no gait started yet: call command() or select() first")
         s = self._schedule
+        if t < s.transition_begin:
+            return LegReference(s.hold)
         if s.transition is not None and t < s.begin:
             return s.transition.reference(t - s.transition_begin)
         return s.gait.reference(t - s.begin)
@@ -136,6 +147,7 @@ class GaitController:
         The first call starts the configured gait from the measured pose.
         """
         if self._schedule is None:
-            self.select(self._pending, t, position)
+            gait = make_gait(self._pending, cycles=self.cycles, gait3=self.gait3, pose=position)
+            self._start(gait, t, position, self.start_delay)
         reference = self.reference(t)
         return self.pd.compute(reference, position, velocity), reference

@@ -232,3 +232,16 @@ def test_cubic_move_rests_outside_its_interval() -> None:
     assert cubic_move(0.0, 1.0, -0.5, 2.0) == (0.0, 0.0, 0.0)
     assert cubic_move(0.0, 1.0, 1.5, 2.0) == (1.0, 0.0, 0.0)
     assert cubic_move(0.0, 1.0, 0.0, 2.0)[2] == pytest.approx(6.0 / 4.0)  # the move's own start
+
+
+def test_start_delay_holds_the_initial_pose_first() -> None:
+    ctrl = GaitController("gait3", cycles=1, start_delay=2.0)
+    pose = (0.0, math.pi / 2)
+    _, held = ctrl.command(0.0, pose, (0.0, 0.0))
+    assert held.position == pose and held.velocity == (0.0, 0.0)
+    assert ctrl.reference(1.999).position == pose and ctrl.gait_time(0.0) == -2.0
+    undelayed = GaitController("gait3", cycles=1)
+    undelayed.command(0.0, pose, (0.0, 0.0))
+    assert ctrl.reference(2.5) == undelayed.reference(0.5)
+    with pytest.raises(GaitError, match="start_delay"):
+        GaitController("gait3", start_delay=-1.0)

@@ -212,6 +212,9 @@ GAIT_CONTROLLER = _table(
     ParameterSpec("control_rate", 200.0, "Most states answered per second of sim time; a "
                   "simulator in lockstep gets an answer to every state", "Hz", 1.0, 10000.0),
     ParameterSpec("cycles", 0, "Gait cycles before holding the start pose (0 = forever)", "", 0, 1e6),
+    ParameterSpec("start_delay", 0.0, "Seconds the legs hold their initial pose before the first gait "
+                  "starts (the robot at rest while the IMU calibrates: odometry rest_window)", "s",
+                  0.0, 600.0, read_only=True),
     ParameterSpec("amplitude", math.pi / 8, "Gait 3 amplitude a", "rad", 0.0, math.pi),
     ParameterSpec("frequency", 5.0, "Gait 3 frequency omega", "rad/s", 1e-3, 100.0),
     ParameterSpec("phase", [0.0, math.pi / 2], "Gait 3 phases (beta_1, beta_2)", "rad",
@@ -228,8 +231,9 @@ ODOMETRY = _table(
     ParameterSpec("attitude", "auto", "Rolling: attitude from the IMU's orientation when it has one "
                   "(auto), only from it (imu), or from the gyro-accelerometer filter (filter)",
                   choices=ATTITUDE_SOURCES, read_only=True),
-    ParameterSpec("rest_time", 0.0, "Rolling: seconds from the first IMU sample during which the robot "
-                  "is known to be at rest (gyro-bias calibration)", "s", 0.0, 600.0, read_only=True),
+    ParameterSpec("rest_window", [], "Rolling: [begin, end] seconds after the first IMU sample while "
+                  "the robot is known to be at rest, for the gyro-bias calibration (empty: never)", "s",
+                  0.0, 600.0, length=2, read_only=True),
     *IMU_FIGURES,
     ParameterSpec("radius", 0.2, "Rolling radius r in nu = r roll_rate (paper: b)", "m", 1e-4, 100.0),
     ParameterSpec("publish_rate", 200.0, "Maximum odom publication rate", "Hz", 1.0, 10000.0),
