@@ -97,8 +97,9 @@ def default_duration(config: RunConfig, settle: float) -> float:
     if gait.duration is None:
         raise GaitError(f"gait {config.gait['gait']!r} with cycles=0 runs forever: "
                          "give --cycles N or --duration SECONDS")
-    # gait_time(0) is minus the joining move from the initial legs to the gait's start pose.
-    return -controller.gait_time(0.0) + gait.duration + settle
+    # gait_time(0) is minus the joining move from the initial legs to the gait's start pose;
+    # the first gait also waits start_delay.
+    return float(config.gait["start_delay"]) - controller.gait_time(0.0) + gait.duration + settle
 
 
 def run_offline(

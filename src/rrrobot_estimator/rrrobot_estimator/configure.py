@@ -19,7 +19,8 @@ NANOSECONDS = 1_000_000_000
 def odometry(values: Mapping[str, Any]) -> Odometry:
     """The core for the ``odometry`` parameters (``rrrobot_msgs_py.parameters.ODOMETRY``)."""
     return Odometry(values["method"], attitude=values["attitude"], radius=float(values["radius"]),
-                    imu=imu_noise.from_parameters(values), rest=_window(values["rest_window"]))
+                    imu=imu_noise.from_parameters(values), gravity=float(values["gravity"]),
+                    rest=_window(values["rest_window"]))
 
 
 def _window(values: Sequence[float]) -> tuple[float, float]:

@@ -22,6 +22,7 @@ from rrrobot_estimator.unicycle import (
 from rrrobot_msgs_py.conversions import roll_yaw_from_quaternion
 from rrrobot_msgs_py.imu_noise import ImuNoiseSpec
 from rrrobot_msgs_py.names import ATTITUDE_SOURCES, ODOMETRY_METHODS
+from rrrobot_msgs_py.parameters import ODOMETRY, SIMULATOR
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,10 @@ class Odometry:
         m/s^2 (``rolling`` with its own filter).
     """
 
-    def __init__(self, method: str = "unicycle", *, attitude: str = "auto", radius: float = 0.2,
+    def __init__(self, method: str = ODOMETRY["method"].default, *,
+                 attitude: str = ODOMETRY["attitude"].default, radius: float = ODOMETRY["radius"].default,
                  imu: ImuNoiseSpec | None = None, rest: tuple[float, float] = (0.0, 0.0),
-                 gravity: float = 9.81) -> None:
+                 gravity: float = SIMULATOR["gravity"].default) -> None:
         if method not in ODOMETRY_METHODS:
             raise OdometryError(f"unknown odometry method {method!r}; "
                                 f"use one of {', '.join(ODOMETRY_METHODS)}")

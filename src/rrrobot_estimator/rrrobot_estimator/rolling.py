@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 
 from rrrobot_estimator.unicycle import OdometryError
 from rrrobot_msgs_py.imu_noise import ImuNoiseSpec
+from rrrobot_msgs_py.parameters import ODOMETRY, SIMULATOR
 
 Array = NDArray[np.float64]
 
@@ -81,8 +82,8 @@ class RollingSettings:
         (gyro bias calibration); (0, 0) for never.
     """
 
-    radius: float = 0.2
-    gravity: float = 9.81
+    radius: float = ODOMETRY["radius"].default
+    gravity: float = SIMULATOR["gravity"].default
     noise: ImuNoiseSpec = field(default_factory=ImuNoiseSpec)
     rest: tuple[float, float] = (0.0, 0.0)
 

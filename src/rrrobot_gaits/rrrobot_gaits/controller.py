@@ -15,6 +15,7 @@ from rrrobot_gaits.gaits import (
     transition_time,
 )
 from rrrobot_gaits.pd import PDController, PDGains
+from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 
 POSE_TOLERANCE = 1e-9
 """Legs closer than this (rad) to a gait's start pose start it without a joining move."""
@@ -46,7 +47,7 @@ class GaitController:
         cycles: int = 0,
         gait3: Gait3Settings | None = None,
         gains: PDGains | None = None,
-        start_delay: float = 0.0,
+        start_delay: float = GAIT_CONTROLLER["start_delay"].default,
     ) -> None:
         if not (math.isfinite(start_delay) and start_delay >= 0.0):
             raise GaitError(f"start_delay must be >= 0 s, got {start_delay}")

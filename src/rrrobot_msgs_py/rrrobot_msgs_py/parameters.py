@@ -235,6 +235,7 @@ ODOMETRY = _table(
                   "the robot is known to be at rest, for the gyro-bias calibration (empty: never)", "s",
                   0.0, 600.0, length=2, read_only=True),
     *IMU_FIGURES,
+    SIMULATOR["gravity"],
     ParameterSpec("radius", 0.2, "Rolling radius r in nu = r roll_rate (paper: b)", "m", 1e-4, 100.0),
     ParameterSpec("publish_rate", 200.0, "Maximum odom publication rate", "Hz", 1.0, 10000.0),
     ParameterSpec("odom_frame", "odom", "Fixed frame (REP-105)"),
