@@ -56,9 +56,11 @@ VARIANCE_FLOOR = 1e-12
 VELOCITY_CONSTRAINT_FLOOR = 1e-12
 """Variance of the rolling constraint beyond the gyro noise, (m/s)^2 (slip the model denies)."""
 
-# Error-state layout.
-THETA, VEL, POS, BG, BA = slice(0, 3), slice(3, 6), slice(6, 8), slice(8, 11), slice(11, 14)
-N_STATES = 14
+# Error-state layout; WHITE is the current sample's gyro white noise, a state because the same
+# noise enters the step behind, the constraint measurement now and the step ahead.
+THETA, VEL, POS, BG, BA, WHITE = (slice(0, 3), slice(3, 6), slice(6, 8), slice(8, 11), slice(11, 14),
+                                  slice(14, 17))
+N_STATES = 17
 _S = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
 """ω_w -> ω_w × e_z."""
 _E_Z = np.array([0.0, 0.0, 1.0])
@@ -164,6 +166,7 @@ class RollingOdometry:
         self._p = np.zeros(2)
         self._bg = np.zeros(3)
         self._ba = np.zeros(3)
+        self._white = np.zeros(3)
         self._P = np.zeros((N_STATES, N_STATES))
         self._start = 0.0
         self._last: tuple[float, Array, Array | None] | None = None
@@ -252,6 +255,7 @@ class RollingOdometry:
         self._start = time
         self._raw = measured is None
         P = np.zeros((N_STATES, N_STATES))
+        P[WHITE, WHITE] = np.eye(3) * self._gyro_variance
         P[BG, BG] = np.eye(3) * n.gyro_turn_on ** 2
         P[BA, BA] = np.eye(3) * n.accel_turn_on ** 2
         if measured is not None:
@@ -277,7 +281,9 @@ class RollingOdometry:
         assert self._last is not None
         _, omega0, force0 = self._last
         R0 = self._R
-        rate0, rate1 = omega0 - self._bg, omega - self._bg
+        # The previous sample less the part of its white noise the update attributed to it.
+        rate0, rate1 = omega0 - self._bg - self._white, omega - self._bg
+        self._white = np.zeros(3)
         # Trapezoid plus the two-sample coning term (Savage, strapdown attitude algorithms).
         R1 = R0 @ _exp(0.5 * (rate0 + rate1) * dt + np.cross(rate0, rate1) * dt * dt / 12.0)
         if measured is not None:
@@ -299,21 +305,31 @@ class RollingOdometry:
         assert force is not None and force0 is not None
         a0, a1 = R0 @ (force0 - self._ba), R1 @ (force - self._ba)
         self._v = self._v + dt * (0.5 * (a0 + a1) - s.gravity * _E_Z)
-        # Error dynamics at the new sample.
+        # Error dynamics at the new sample. The gyro's white noise enters the trapezoid as
+        # (n_k + n_k+1) dt / 2: the old sample's is the WHITE state, the new one's replaces it.
         F = np.zeros((N_STATES, N_STATES))
         G = np.zeros((N_STATES, 12))
+        gyro = np.zeros((N_STATES, 3))
         F[THETA, BG] = -R1
         F[VEL, THETA] = -_skew(a1)
         F[VEL, BA] = -R1
         F[POS, THETA] = -s.radius * (_S @ _skew(w1))[:2]
         F[POS, BG] = -s.radius * (_S @ R1)[:2]
-        G[THETA, 0:3] = -R1
+        gyro[THETA] = -R1
+        gyro[POS] = -s.radius * (_S @ R1)[:2]
         G[VEL, 3:6] = -R1
-        G[POS, 0:3] = -s.radius * (_S @ R1)[:2]
         G[BG, 6:9] = np.eye(3)
         G[BA, 9:12] = np.eye(3)
         Phi = np.eye(N_STATES) + F * dt
-        P = Phi @ self._P @ Phi.T + (G * self._continuous_noise(dt)) @ G.T * dt
+        Phi[:, WHITE] += gyro * (0.5 * dt)
+        Phi[WHITE, WHITE] = 0.0
+        noise = self._continuous_noise(dt)
+        noise[0:3] = 0.0
+        half = gyro * (0.5 * dt)
+        P = Phi @ self._P @ Phi.T + (G * noise) @ G.T * dt + half @ half.T * self._gyro_variance
+        P[:, WHITE] = half * self._gyro_variance
+        P[WHITE, :] = P[:, WHITE].T
+        P[WHITE, WHITE] = np.eye(3) * self._gyro_variance
         self._P = 0.5 * (P + P.T)
 
     def _update(self, residual: Array, H: Array, noise: Array, index: NDArray[np.intp]) -> None:
@@ -332,25 +348,30 @@ class RollingOdometry:
         self._p = self._p + full[POS]
         self._bg = self._bg + full[BG]
         self._ba = self._ba + full[BA]
+        self._white = self._white + full[WHITE]
 
     def _zero_rate_update(self, omega: Array) -> None:
         """At rest the gyro reads its bias plus white noise."""
         H = np.zeros((3, N_STATES))
         H[:, BG] = np.eye(3)
-        active = np.arange(N_STATES) if self._raw else np.arange(N_STATES)[BG]
-        self._update(omega - self._bg, H, np.eye(3) * self._gyro_variance, active)
+        if self._raw:
+            H[:, WHITE] = np.eye(3)
+            self._update(omega - self._bg - self._white, H, np.eye(3) * VARIANCE_FLOOR,
+                         np.arange(N_STATES))
+        else:
+            self._update(omega - self._bg, H, np.eye(3) * self._gyro_variance, np.arange(N_STATES)[BG])
 
     def _constraint_update(self, omega: Array) -> None:
         """The inertial velocity must be the rolling velocity r S R ω."""
         r = self.settings.radius
-        w_world = self._R @ (omega - self._bg)
+        w_world = self._R @ (omega - self._bg - self._white)
         residual = r * (_S @ w_world) - self._v
         H = np.zeros((3, N_STATES))
         H[:, THETA] = r * _S @ _skew(w_world)
         H[:, VEL] = np.eye(3)
         H[:, BG] = r * _S @ self._R
-        noise = r * r * self._gyro_variance * (_S @ _S.T) + np.eye(3) * VELOCITY_CONSTRAINT_FLOOR
-        self._update(residual, H, noise, np.arange(N_STATES))
+        H[:, WHITE] = r * _S @ self._R
+        self._update(residual, H, np.eye(3) * VELOCITY_CONSTRAINT_FLOOR, np.arange(N_STATES))
 
     def _pose_blocks(self) -> tuple[Array, Array, Array]:
         """Covariances of position (2 x 2), attitude error in world axes (3 x 3) and their
