@@ -1,7 +1,7 @@
 """Rolling-contact odometry: the no-slip kinematics of the sphere from the IMU.
 
 The hull is a sphere of radius r centred at B rolling without slipping on the floor z = 0,
-so B's velocity is fixed by the world angular velocity ω_w = R ω (DESIGN.md, "The rolling
+so B's velocity is fixed by the world angular velocity ω_w = R ω (docs/interface.md, "The rolling
 model"):
 
     v_B = ω_w × (r e_z) = r (ω_w,y, -ω_w,x, 0),

@@ -58,6 +58,7 @@ class ImuNoise:
                                      drawn[3:] if accel is None else np.asarray(accel, float)])
         self._white = np.repeat([s.gyro_noise_density, s.accel_noise_density], 3) * math.sqrt(self.rate)
         self._walk = np.repeat([s.gyro_random_walk, s.accel_random_walk], 3) / math.sqrt(self.rate)
+        self._exact = not (self._white.any() or self._walk.any() or self._bias.any())
 
     @property
     def gyro_bias(self) -> Vector:
@@ -73,6 +74,8 @@ class ImuNoise:
                specific_force: Sequence[float]) -> tuple[Vector, Vector]:
         """(gyro, accelerometer) readings of one sample of the true ω (rad/s) and specific
         force (m/s^2), both in base_link; then the biases walk on by one sample period."""
+        if self._exact:  # the values as they are (adding zeros would turn -0.0 into 0.0)
+            return _vector(np.asarray(angular_velocity, float)), _vector(np.asarray(specific_force, float))
         draw = self._rng.standard_normal(12)
         exact = np.concatenate([np.asarray(angular_velocity, float), np.asarray(specific_force, float)])
         measured = exact + self._bias + self._white * draw[:6]
