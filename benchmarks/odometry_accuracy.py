@@ -31,12 +31,12 @@ from typing import Any
 
 import numpy as np
 
+from rrrobot_bags import BagReader, BagWriter
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.evaluate import CHI2_2DOF_95, EQ5_FROM_IMU, Track, evaluate, read_tracks
 from rrrobot_bringup.offline import default_duration, run_offline
 from rrrobot_estimator import configure as estimator_configure
 from rrrobot_msgs_py import conversions, names
-from rrrobot_msgs_py.bag import BagReader, BagWriter
 from rrrobot_msgs_py.messages import ImuMsg
 from rrrobot_sim.imu import ImuSensor
 

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rrrobot_bags import BagReader, BagWriter
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.evaluate import evaluate, read_tracks
 from rrrobot_bringup.offline import run_offline
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.bag import BagReader, BagWriter
 from rrrobot_msgs_py.messages import ImuMsg
 
 ROLLING = {"model": "rolling", "gait": "gait3", "roll_damping": 1.0, "pitch_damping": 1.0,
