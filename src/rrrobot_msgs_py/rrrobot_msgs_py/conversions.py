@@ -40,6 +40,28 @@ def _diagonal(values: Sequence[float]) -> tuple[float, ...]:
     return tuple(values[i] if i == j else 0.0 for i in range(n) for j in range(n))
 
 
+def odometry_estimate(
+    stamp_ns: int,
+    position: Sequence[float],
+    orientation: Sequence[float],
+    linear: Sequence[float],
+    angular: Sequence[float],
+    pose_covariance: Sequence[float],
+    odom_frame: str = names.ODOM_FRAME,
+    base_frame: str = names.BASE_FRAME,
+) -> OdometryMsg:
+    """An estimate with its full 6 x 6 pose covariance (row-major, x y z roll pitch yaw);
+    ``orientation`` (x, y, z, w), twist in ``base_link`` (REP-105)."""
+    return OdometryMsg(
+        stamp_ns=stamp_ns, frame_id=odom_frame, child_frame_id=base_frame,
+        position=(position[0], position[1], position[2]),
+        orientation=(orientation[0], orientation[1], orientation[2], orientation[3]),
+        pose_covariance=tuple(pose_covariance), linear=(linear[0], linear[1], linear[2]),
+        angular=(angular[0], angular[1], angular[2]),
+        twist_covariance=_diagonal([SIMULATED_SENSOR_VARIANCE] * 6),
+    )
+
+
 def legs_of(msg: JointStateMsg, field: str) -> tuple[float, float]:
     """(leg 1, leg 2) entries of ``field`` (position, velocity, effort), matched by joint name.
 
@@ -87,18 +109,25 @@ def joint_state(
 
 def imu(stamp_ns: int, roll: float, yaw: float, angular_velocity: Sequence[float],
         frame_id: str = names.BASE_FRAME, *, pitch: float = 0.0,
-        specific_force: Sequence[float] | None = None) -> ImuMsg:
-    """Orientation and body rates known (simulated, exact); the specific force where the model
-    has one (the rolling model: +g on z at rest and level), otherwise flagged not provided."""
-    cov = _diagonal([SIMULATED_SENSOR_VARIANCE] * 3)
+        specific_force: Sequence[float] | None = None, orientation_provided: bool = True,
+        angular_velocity_variance: float = 0.0, linear_acceleration_variance: float = 0.0) -> ImuMsg:
+    """The simulated IMU: orientation unless not provided (a raw IMU: identity, covariance[0]
+    = -1), body rates, and the specific force where the model has one (the rolling model: +g on
+    z at rest and level), otherwise flagged not provided. The variances are per axis; an exact
+    sensor's (0) is reported as SIMULATED_SENSOR_VARIANCE (0 would mean unknown)."""
+    exact = _diagonal([SIMULATED_SENSOR_VARIANCE] * 3)
+    gyro = _diagonal([max(angular_velocity_variance, SIMULATED_SENSOR_VARIANCE)] * 3)
+    accel_cov = _diagonal([max(linear_acceleration_variance, SIMULATED_SENSOR_VARIANCE)] * 3)
     accel = (0.0, 0.0, 0.0) if specific_force is None else (
         specific_force[0], specific_force[1], specific_force[2])
     return ImuMsg(
-        stamp_ns=stamp_ns, frame_id=frame_id, orientation=quaternion(roll, yaw, pitch),
+        stamp_ns=stamp_ns, frame_id=frame_id,
+        orientation=quaternion(roll, yaw, pitch) if orientation_provided else (0.0, 0.0, 0.0, 1.0),
         angular_velocity=(angular_velocity[0], angular_velocity[1], angular_velocity[2]),
-        orientation_covariance=cov, angular_velocity_covariance=cov,
+        orientation_covariance=exact if orientation_provided else UNKNOWN_COVARIANCE,
+        angular_velocity_covariance=gyro,
         linear_acceleration=accel,
-        linear_acceleration_covariance=UNKNOWN_COVARIANCE if specific_force is None else cov,
+        linear_acceleration_covariance=UNKNOWN_COVARIANCE if specific_force is None else accel_cov,
     )
 
 
