@@ -27,7 +27,7 @@ import yaml
 from rrrobot_bags import BagWriter
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult
-from rrrobot_bringup.recorder import FLUSH_PERIOD
+from rrrobot_bringup.recorder import FLUSH_PERIOD, drain
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.conversions import legs_of
@@ -347,6 +347,10 @@ def launch(
                     # Stop time, then let the last answers and statistics arrive.
                     set_paused(monitor.node, executor, namespace, True, stop)
                     _spin_for(executor, DRAIN)
+                    if monitor.recorder is not None:
+                        # A recorder behind the stack (a loaded machine) still has the tail of
+                        # the run in its queues: take it before the writers go away.
+                        drain(executor, monitor.recorder)
                     break
                 if monitor.recorder is not None and monitor.recorder.failure is not None:
                     reason = f"recording stopped: {monitor.recorder.failure}"

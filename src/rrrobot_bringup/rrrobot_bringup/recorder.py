@@ -177,7 +177,7 @@ class Recorder:
 
 
 DRAIN_QUIET = 0.3
-DRAIN_LIMIT = 10.0
+DRAIN_LIMIT = 30.0
 
 
 def drain(executor: Any, recorder: Recorder) -> None:

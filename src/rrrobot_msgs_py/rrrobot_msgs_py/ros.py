@@ -61,20 +61,33 @@ RCLError: type[Exception] = rclpy_implementation.RCLError
 """What rclpy raises when rcl fails, e.g. a publish that a full history refused."""
 
 
+BLOCKED_PUBLISH_LIMIT = 10.0
+"""Seconds a keep-all writer retries a sample its full history refused before it gives up."""
+
+
 class RawPublisher:
     """Publishes CDR bytes; a failed publish (a reader that stopped taking samples, a
-    shutting-down context) is reported on /diagnostics and the node goes on."""
+    shutting-down context) is reported on /diagnostics and the node goes on.
+
+    A writer that ``may_block`` (keep-all: lockstep's streams) retries a sample that its full
+    history refused — DDS gives up after its blocking time while a slow reader, a recorder on
+    a loaded machine, still catches up — so lockstep waits for its slowest reader instead of
+    losing the sample; only after :data:`BLOCKED_PUBLISH_LIMIT` s is it counted as lost.
+    """
 
     def __init__(self, node: Node, topic: str, *, may_block: bool = False,
                  diagnostics: Diagnostics | None = None) -> None:
         self._node = node
         self._topic = topic
         self._diagnostics = diagnostics
+        self._retry = may_block
         self.matched = 0
         self._publisher = node.create_publisher(
             msg_type(topic), topic, qos_profile(publisher_spec(topic, may_block=may_block)),
             event_callbacks=PublisherEventCallbacks(matched=self._on_matched))
         self.failures = 0
+        self.blocked = 0
+        """Refusals of a full history that a retry got past (lockstep waited for a reader)."""
 
     def _on_matched(self, info: Any) -> None:
         self.matched = int(info.current_count)
@@ -85,18 +98,25 @@ class RawPublisher:
         return self.matched >= self._publisher.get_subscription_count()
 
     def publish(self, data: bytes, stamp_ns: int = 0) -> bool:
-        try:
-            self._publisher.publish(data)
-        except RCLError as exc:
-            self.failures += 1
-            message = f"publishing {self._topic} failed ({str(exc).splitlines()[0]})"
-            if self._diagnostics is not None:
-                self._diagnostics.report(DiagnosticStatusMsg.ERROR, f"publish {self._topic}", message,
-                                         stamp_ns, {"failures": self.failures})
-            else:
-                self._node.get_logger().error(message, throttle_duration_sec=1.0)
-            return False
-        return True
+        deadline = time.monotonic() + BLOCKED_PUBLISH_LIMIT
+        while True:
+            try:
+                self._publisher.publish(data)
+                return True
+            except RCLError as exc:
+                if self._retry and rclpy.ok() and time.monotonic() < deadline:
+                    self.blocked += 1
+                    continue
+                reason = str(exc).splitlines()[0]
+                break
+        self.failures += 1
+        message = f"publishing {self._topic} failed ({reason})"
+        if self._diagnostics is not None:
+            self._diagnostics.report(DiagnosticStatusMsg.ERROR, f"publish {self._topic}", message,
+                                     stamp_ns, {"failures": self.failures})
+        else:
+            self._node.get_logger().error(message, throttle_duration_sec=1.0)
+        return False
 
     def wait_for_acknowledgement(self, timeout: float) -> bool:
         """Wait up to ``timeout`` s until every reliable reader has acknowledged what was
