@@ -41,8 +41,7 @@ class OdometryNode(Node):
         self.params = ParameterBinder(self, ODOMETRY, self._on_parameters)
         self.odometry = configure.odometry(self.params.values)
         self.diagnostics = Diagnostics(self, "rrrobot_estimator")
-        self._odom_pub = RawPublisher(self, names.ODOM, may_block=bool(self.params.values["lockstep"]),
-                                      diagnostics=self.diagnostics)
+        self._odom_pub = RawPublisher(self, names.ODOM, diagnostics=self.diagnostics)
         self.create_subscription(msg_type(names.IMU), names.IMU, self._on_imu, topic_qos(names.IMU), raw=True)
         self.create_service(Trigger, "~/reset", self._on_reset)
         self.limiter = RateLimiter(self.params.values["publish_rate"])

@@ -58,11 +58,10 @@ class GaitControllerNode(Node):
         self.controller = configure.controller(v)
         self.answers = AnswerPolicy(v["control_rate"], lockstep=bool(v["lockstep"]))
         self.diagnostics = Diagnostics(self, "rrrobot_gaits")
-        lockstep = bool(v["lockstep"])
-        self._command_pub = RawPublisher(self, names.JOINT_COMMANDS, may_block=lockstep,
-                                         diagnostics=self.diagnostics)
-        self._reference_pub = RawPublisher(self, names.GAIT_REFERENCE, may_block=lockstep,
-                                           diagnostics=self.diagnostics)
+        # Never keep-all, even in lockstep: a keep-all writer here was seen to stop reaching
+        # the launcher's recorder mid-run (1 run in 3) while the simulator went on.
+        self._command_pub = RawPublisher(self, names.JOINT_COMMANDS, diagnostics=self.diagnostics)
+        self._reference_pub = RawPublisher(self, names.GAIT_REFERENCE, diagnostics=self.diagnostics)
         self.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES, self._on_state,
                                  topic_qos(names.JOINT_STATES), raw=True)
         # Latched writers (teleop, the launcher) and plain ones (`ros2 topic pub`) alike; a

@@ -128,8 +128,7 @@ def _table(*specs: ParameterSpec) -> dict[str, ParameterSpec]:
 
 
 LOCKSTEP_PEER = ("The simulator steps in lockstep (set with its own lockstep; `-p lockstep:=...` sets "
-                 "every node): every state is answered and the streams are keep-all, so a reader "
-                 "that falls behind slows the stack instead of losing samples")
+                 "every node): every state is answered from the first")
 
 IMU_FIGURES = (
     ParameterSpec("imu_preset", "ideal", "IMU noise figures: ideal (exact) or consumer (a BMI088-class "
