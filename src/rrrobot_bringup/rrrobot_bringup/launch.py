@@ -350,6 +350,7 @@ def launch(
                     if monitor.recorder is not None:
                         # A recorder behind the stack (a loaded machine) still has the tail of
                         # the run in its queues: take it before the writers go away.
+                        _wait_for_tail(executor, monitor.recorder, end_ns, namespace)
                         drain(executor, monitor.recorder)
                     break
                 if monitor.recorder is not None and monitor.recorder.failure is not None:
@@ -424,6 +425,24 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recor
                                f"missing {', '.join(missing)}")
     _spin_for(executor, MATCH_SETTLE)
     set_paused(node, executor, namespace, False, stop)
+
+
+PER_STEP_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
+                   names.GAIT_REFERENCE, names.ODOM, names.GROUND_TRUTH)
+"""Streams with a sample at (nearly) every step: a recording is complete when each reached the end."""
+TAIL_LIMIT = 10.0
+TAIL_SLACK_NS = 100_000_000
+"""A stream published below the step rate (odom at its own rate) may end this much early."""
+
+
+def _wait_for_tail(executor: Any, recorder: Any, end_ns: int, namespace: str) -> None:
+    """Spin until every per-step stream the recorder has seen reached ``end_ns`` (bounded)."""
+    topics = [t for t in (names.resolve(t, namespace) for t in PER_STEP_TOPICS)
+              if recorder.received.get(t)]
+    deadline = time.monotonic() + TAIL_LIMIT
+    while time.monotonic() < deadline and any(
+            recorder.latest_ns.get(t, -1) < end_ns - TAIL_SLACK_NS for t in topics):
+        executor.spin_once(timeout_sec=0.05)
 
 
 def _spin_for(executor: Any, seconds: float) -> None:

@@ -103,6 +103,8 @@ class Recorder:
         """The latest /clock value: the log time of messages without a stamp. The recorder
         follows /clock itself rather than through a node on sim time, whose own /clock
         subscription beside this one made rclpy's EventsExecutor stop delivering one of them."""
+        self.latest_ns: dict[str, int] = {}
+        """The latest log time seen on each topic."""
         self.resends: dict[str, int] = {}
         self.matched: dict[str, int] = {}
         """Publishers each subscription is matched with now (not only discovered)."""
@@ -161,6 +163,8 @@ class Recorder:
         if topic == names.CLOCK:
             self._follow_clock(data)
         log_time = log_time_ns(type_name, data, self._now)
+        if log_time > self.latest_ns.get(topic, -1):
+            self.latest_ns[topic] = log_time
         if type_name in _STAMP_FIRST and self._last.get(topic) == data:
             self.resends[topic] = self.resends.get(topic, 0) + 1
         elif self.failure is None and (self.end_ns is None or log_time <= self.end_ns):

@@ -64,6 +64,8 @@ REPORT_PERIOD = 5.0
 """Wall seconds between realtime loop statistics on /diagnostics."""
 TIMER_PERIOD_LOCKSTEP = 0.05
 """Wall seconds between lockstep's checks for a resend or a stall."""
+MATCH_STABLE = 0.25
+"""Wall seconds every reader must have stayed matched before time starts."""
 MATCH_WAIT = 2.0
 """Wall seconds lockstep waits, when time starts, for DDS to match every discovered reader
 before it publishes the first state anyway."""
@@ -108,6 +110,7 @@ class SimulatorNode(Node):
         self._last_report = time.monotonic()
         self._timer = self._start_timer()
         self._first_state_due: float | None = None
+        self._matched_since: float | None = None
         if not self.paused:
             self._publish_state()
         mode = "lockstep" if self.lockstep_mode else "realtime"
@@ -186,8 +189,16 @@ class SimulatorNode(Node):
         publishers = [self._clock_pub, self._state_pub, self._imu_pub]
         if self._truth_pub is not None:
             publishers.append(self._truth_pub)
-        if all(p.readers_matched() for p in publishers) or now >= self._first_state_due:
+        # Matched for a while, not just once: this node's view of the graph can lag the
+        # launcher's, so a reader the launcher saw may not be counted here yet.
+        if not all(p.readers_matched() for p in publishers):
+            self._matched_since = None
+        elif self._matched_since is None:
+            self._matched_since = now
+        if (self._matched_since is not None and now - self._matched_since >= MATCH_STABLE) \
+                or now >= self._first_state_due:
             self._first_state_due = None
+            self._matched_since = None
             self._publish_state()
 
     def _report_contact(self) -> None:
