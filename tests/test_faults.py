@@ -178,11 +178,12 @@ def test_a_duration_run_records_exactly_that_span(ros_env: dict[str, str], tmp_p
 
 def test_killing_the_launcher_takes_every_node_with_it(ros_env: dict[str, str], tmp_path: Path,
                                                        client: Client) -> None:
-    """`kill -KILL` of the launcher's process group left the three nodes running."""
+    """`kill -KILL` of the launcher's process group left the three nodes running (composed, the
+    nodes are the launcher's own process: only ``--processes`` has any to leave behind)."""
     states: list[JointStateMsg] = []
     subscribe(client, names.JOINT_STATES, JointStateMsg.decode, states)
-    launch = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "launch", "--gait", "gait3",
-                               "-q"], cwd=tmp_path, env=ros_env, stdout=subprocess.DEVNULL,
+    launch = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "launch", "--processes",
+                               "--gait", "gait3", "-q"], cwd=tmp_path, env=ros_env, stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         client.spin_until(lambda: states and states[-1].stamp_ns > 500_000_000, timeout=60)

@@ -237,19 +237,21 @@ def test_launch_in_a_namespace(ros_env: dict[str, str], tmp_path: Path) -> None:
     assert topics["/clock"].count >= 201  # the clock stays global
 
 
+@pytest.mark.parametrize("mode", [[], ["--processes"]], ids=["composed", "processes"])
 def test_launch_ctrl_c_stops_everything_cleanly(ros_env: dict[str, str], tmp_path: Path,
-                                                client: Client) -> None:
+                                                client: Client, mode: list[str]) -> None:
     import signal
 
     logs = tmp_path / "logs"
     states: list[JointStateMsg] = []
     subscribe(client, names.JOINT_STATES, JointStateMsg.decode, states)
-    process = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "launch", "--gait", "gait3",
-                                "--log-dir", str(logs), "-q"], cwd=tmp_path, env=ros_env,
+    process = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "launch", *mode, "--gait",
+                                "gait3", "--log-dir", str(logs), "-q"], cwd=tmp_path, env=ros_env,
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     client.spin_until(lambda: states and states[-1].stamp_ns > 1_000_000_000, timeout=60)  # running
     nodes = children(process.pid)
-    assert len(nodes) == 4  # simulator, gait controller, odometry, robot markers
+    # simulator, gait controller, odometry, robot markers: their own processes, or the launcher's
+    assert len(nodes) == (4 if mode else 0)
     process.send_signal(signal.SIGINT)
     out, err = process.communicate(timeout=60)
     assert process.returncode == 0, out + err

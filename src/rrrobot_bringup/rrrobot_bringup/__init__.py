@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import platform
-from importlib import metadata
 
 
 def version_info() -> dict[str, str]:
     """Software versions stored with every run."""
+    from importlib import metadata  # 40 ms at start-up for every command otherwise
+
     info = {"python": platform.python_version()}
     for dist in ("rrrobot_bringup", "rrrobot_sim", "rrrobot_gaits", "rrrobot_estimator",
                  "rrrobot_msgs_py", "ros-jazzy-rclpy", "numpy", "scipy", "mcap"):

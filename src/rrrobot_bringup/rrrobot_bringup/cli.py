@@ -176,12 +176,12 @@ def cmd_launch(args: argparse.Namespace) -> int:
         with _bag_writer(args, Path(args.record), _run_metadata(config, "launch")) as bag:
             outcome = launch(config, duration=args.duration, realtime=args.realtime,
                              namespace=namespace, progress=bar.update, log_dir=log_dir, bag=bag,
-                             view_port=args.view, second_odometry=second)
+                             view_port=args.view, second_odometry=second, processes=args.processes)
         args.record = bag.path
     else:
         outcome = launch(config, duration=args.duration, realtime=args.realtime, namespace=namespace,
                          progress=bar.update, log_dir=log_dir, view_port=args.view,
-                         second_odometry=second)
+                         second_odometry=second, processes=args.processes)
     bar.close()
     print(f"stopped: {outcome.reason}")
     if outcome.result is None:
@@ -192,6 +192,9 @@ def cmd_launch(args: argparse.Namespace) -> int:
                 "late_steps"):
         if key in outcome.loop:
             values[key] = float(outcome.loop[key])
+    started = process_start_time()
+    if outcome.first_state_time is not None and started is not None:
+        values["bring_up_s"] = outcome.first_state_time - started
     print(format_summary(values))
     for name, message in outcome.warnings.items():
         print(f"  warning                  {name}: {message}")
@@ -206,6 +209,21 @@ def cmd_launch(args: argparse.Namespace) -> int:
         print(f"nodes that failed: {failed or outcome.reason}", file=sys.stderr)
         return 1
     return 0
+
+
+def process_start_time() -> float | None:
+    """Wall time (``time.time()``) this process was started by its parent, to 10 ms (Linux;
+    None elsewhere): the moment a user's command began, interpreter start-up included."""
+    import os
+    import time
+
+    try:
+        fields = Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+    except (OSError, IndexError, ValueError):
+        return None
+    started_after_boot = int(fields[19]) / os.sysconf("SC_CLK_TCK")
+    return time.time() - (uptime - started_after_boot)
 
 
 def _layout_path() -> Path:
@@ -338,8 +356,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=cmd_simulate)
 
     lau = sub.add_parser("launch", help="start simulator, gait controller and odometry over ROS 2",
-                         description="The whole stack as separate node processes on DDS; stops "
-                                     "after --duration sim seconds or on Ctrl-C, then a summary.")
+                         description="The whole stack on DDS, its nodes composed in this process "
+                                     "(or with --processes, one process each); stops after "
+                                     "--duration sim seconds or on Ctrl-C, then a summary.")
     _add_run_options(lau)
     lau.add_argument("--cycles", type=int, help="gait cycles, then hold the start pose (default: as "
                      "simulate; 0 = until Ctrl-C)")
@@ -348,6 +367,9 @@ def build_parser() -> argparse.ArgumentParser:
     lau.add_argument("--settle", type=float, default=1.0, help="seconds held after the cycles (1)")
     lau.add_argument("--realtime", action="store_true",
                      help="pace by the wall clock with the command watchdog (default: lockstep)")
+    lau.add_argument("--processes", action="store_true",
+                     help="run each node as its own process (as ros2 run starts it) instead of "
+                          "composing them in this one")
     lau.add_argument("--namespace", default="", help="namespace of every node and topic")
     lau.add_argument("--log-dir", help="keep each node's output in DIR/NODE.log")
     lau.add_argument("--record", metavar="MCAP", help="record every topic of the stack to this bag")

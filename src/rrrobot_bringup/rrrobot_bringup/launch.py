@@ -1,10 +1,15 @@
-"""``rrrobot launch``: the whole stack as separate processes, like ``ros2 launch`` would.
+"""``rrrobot launch``: the whole stack, composed in one process or as separate processes.
 
-The simulator, gait controller and odometry each run as their own process (the executables
-``ros2 run`` starts), configured through ``--ros-args --params-file``. The launcher itself
-runs a small monitor node on sim time that collects what a user would look at, stops the
-stack after ``--duration`` sim seconds (or on Ctrl-C, or when a node dies) and prints the
-same summary as ``rrrobot simulate``.
+By default the simulator, gait controller, odometry and robot markers are composed in the
+launcher's own process, as a ROS 2 component container does: one context, the nodes' own
+classes, each configured by its own ``--ros-args --params-file`` (and remaps), one executor.
+The nodes still talk over DDS exactly as they would across processes (the same topics, QoS and
+bytes); what composition saves is a Python start-up and a DDS participant per node, discovery
+between them, and a process switch per message. With ``processes=True`` (``--processes``) each
+node runs as its own process instead (the executables ``ros2 run`` starts), each dying with
+the launcher. Either way the launcher runs a small monitor node on sim time that collects what
+a user would look at, stops the stack after ``--duration`` sim seconds (or on Ctrl-C, or when a
+node dies) and prints the same summary as ``rrrobot simulate``.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import traceback
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,11 +51,14 @@ class LaunchError(RuntimeError):
 
 
 NODES = {
-    "simulator": "rrrobot_sim.simulator_node",
-    "gait_controller": "rrrobot_gaits.gait_node",
-    "odometry": "rrrobot_estimator.odometry_node",
-    "robot_markers": "rrrobot_bringup.marker_node",
+    "simulator": "rrrobot_sim.simulator_node:SimulatorNode",
+    "gait_controller": "rrrobot_gaits.gait_node:GaitControllerNode",
+    "odometry": "rrrobot_estimator.odometry_node:OdometryNode",
+    "robot_markers": "rrrobot_bringup.marker_node:MarkerNode",
 }
+"""Each node of the stack: the module ``python -m`` runs (its ``main``) and the class it spins."""
+START_ORDER = ("odometry", "gait_controller", "robot_markers", "simulator")
+"""The simulator last: its readers exist by the time its first state could go out."""
 NANOSECONDS = 1_000_000_000
 SHUTDOWN_GRACE = 5.0
 
@@ -77,13 +86,35 @@ def write_params_files(values: dict[str, dict[str, Any]], directory: Path) -> di
     return files
 
 
-def node_command(node: str, params_file: Path, namespace: str, remaps: Sequence[str] = ()) -> list[str]:
-    command = [sys.executable, "-m", NODES[node], "--ros-args", "--params-file", str(params_file)]
+@dataclass(frozen=True)
+class NodeLaunch:
+    """One node to start: ``kind`` (a key of NODES) and its own ROS arguments."""
+
+    kind: str
+    ros_args: tuple[str, ...]
+
+
+def ros_arguments(params_file: Path, namespace: str, remaps: Sequence[str] = ()) -> tuple[str, ...]:
+    """A node's ``--ros-args``: its params file, remaps, namespace."""
+    args = ["--ros-args", "--params-file", str(params_file)]
     for remap in remaps:
-        command += ["-r", remap]
+        args += ["-r", remap]
     if namespace:
-        command += ["-r", f"__ns:={namespace}"]
-    return command
+        args += ["-r", f"__ns:={namespace}"]
+    return tuple(args)
+
+
+def node_command(node: NodeLaunch) -> list[str]:
+    """The command of a node run as its own process."""
+    return [sys.executable, "-m", NODES[node.kind].split(":")[0], *node.ros_args]
+
+
+def node_class(kind: str) -> Any:
+    """The node class of ``kind``, imported on first use."""
+    import importlib
+
+    module, name = NODES[kind].split(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def view_command(port: int, namespace: str) -> list[str]:
@@ -118,6 +149,8 @@ class Collected:
     stride: int = 1
     peak_friction_ratio: float = float("nan")
     limit: int = SAMPLE_LIMIT
+    first_state_time: float | None = None
+    """Wall time (``time.time()``) the first state arrived."""
 
     def keeps(self, stamp_ns: int) -> bool:
         """Whether samples at ``stamp_ns`` are kept at the current decimation."""
@@ -232,6 +265,8 @@ class Monitor:
                                                (names.ROLL_JOINT, names.YAW_JOINT, names.PITCH_JOINT))))
         if data.keeps(msg.stamp_ns):
             data.arrival.setdefault(msg.stamp_ns, time.perf_counter())
+        if data.first_state_time is None:
+            data.first_state_time = time.time()
         data.latest_ns = max(data.latest_ns, msg.stamp_ns)
 
     def _on_reference(self, raw: bytes) -> None:
@@ -271,6 +306,8 @@ class LaunchOutcome:
     exit_codes: dict[str, int | None]
     loop: dict[str, str]
     warnings: dict[str, str]
+    first_state_time: float | None = None
+    """Wall time (``time.time()``) the monitor received the first state: sim time started."""
 
 
 def launch(
@@ -284,105 +321,226 @@ def launch(
     bag: BagWriter | None = None,
     view_port: int | None = None,
     second_odometry: str | None = None,
+    processes: bool = False,
 ) -> LaunchOutcome:
     """Run the stack until ``duration`` sim seconds (None: until Ctrl-C) and collect a summary;
-    with ``view_port``, also ``rrrobot view`` on that port.
+    with ``view_port``, also ``rrrobot view`` on that port (always a process of its own).
 
     ``second_odometry`` (a method) starts a second odometry node, ``odometry_METHOD``, with
     that method and otherwise the same parameters, publishing on ``names.SECOND_ODOM``.
+    ``processes`` runs every node as its own process instead of composing them in this one.
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from rrrobot_msgs_py.ros import PARENT_ENV, StopRequest, make_executor
+    from rrrobot_msgs_py.ros import StopRequest
 
     values = node_parameters(config, realtime)
     with tempfile.TemporaryDirectory(prefix="rrrobot-launch-") as tmp:
-        commands = {}
         if second_odometry is not None:
             values[f"odometry_{second_odometry}"] = {**values["odometry"], "method": second_odometry}
         files = write_params_files(values, Path(tmp))
-        for node in ("odometry", "gait_controller", "robot_markers", "simulator"):
-            commands[node] = node_command(node, files[node], namespace)
+        nodes = {node: NodeLaunch(node, ros_arguments(files[node], namespace)) for node in START_ORDER}
         if second_odometry is not None:
             second = f"odometry_{second_odometry}"
-            commands[second] = node_command("odometry", files[second], namespace, (
-                f"__node:={second}", f"{names.ODOM}:={names.SECOND_ODOM[second_odometry]}"))
+            nodes[second] = NodeLaunch("odometry", ros_arguments(files[second], namespace, (
+                f"__node:={second}", f"{names.ODOM}:={names.SECOND_ODOM[second_odometry]}")))
         logs = log_dir or Path(tmp)
         logs.mkdir(parents=True, exist_ok=True)
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=None if processes else composed_logging(logs),
+                   signal_handler_options=SignalHandlerOptions.NO)
         end_ns = None if duration is None else round(duration * NANOSECONDS)
         monitor = Monitor(namespace, config, bag, end_ns, second_odometry)
-        executor = make_executor()
+        executor = launcher_executor(composed=not processes)
         executor.add_node(monitor.node)
-        processes: dict[str, subprocess.Popen[bytes]] = {}
+        host: NodeHost = ProcessHost(logs) if processes else ComposedHost(executor, logs)
         reason = "finished"
         stop = StopRequest()
         previous = (signal.signal(signal.SIGINT, stop), signal.signal(signal.SIGTERM, stop))
         try:
-            for node, command in commands.items():
-                log = (logs / f"{node}.log").open("wb")
-                # Own sessions keep a terminal's Ctrl-C from reaching the nodes before the
-                # launcher stops them in order; PARENT_ENV makes each die with the launcher.
-                processes[node] = subprocess.Popen(
-                    command, stdout=log, stderr=subprocess.STDOUT,
-                    env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
+            for name, node in nodes.items():
+                host.start(name, node)
             if view_port is not None:
-                log = (logs / "view.log").open("wb")
-                processes["view"] = subprocess.Popen(
-                    view_command(view_port, namespace), stdout=log, stderr=subprocess.STDOUT,
-                    env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
-            _start_when_connected(monitor, executor, namespace, bag is not None, processes, stop,
+                host.start_process("view", view_command(view_port, namespace))
+            _start_when_connected(monitor, executor, namespace, bag is not None, host, stop,
                                   ground_truth=config.simulator["model"] == "rolling",
                                   second_odometry=second_odometry)
-            last_flush = time.monotonic()
+            last_flush = last_poll = time.monotonic()
             while not stop.requested:
                 executor.spin_once(timeout_sec=0.05)
-                if bag is not None and time.monotonic() - last_flush >= FLUSH_PERIOD:
-                    bag.flush()  # after a SIGKILL every complete chunk is on disk
-                    last_flush = time.monotonic()
-                if progress is not None and duration:
-                    progress(monitor.data.latest_ns / NANOSECONDS, duration)
                 if end_ns is not None and monitor.data.latest_ns >= end_ns:
                     # Stop time, then let the last answers and statistics arrive.
                     set_paused(monitor.node, executor, namespace, True, stop)
-                    _spin_for(executor, DRAIN)
+                    _spin_for(executor, host.drain_time)
                     if monitor.recorder is not None:
                         # A recorder behind the stack (a loaded machine) still has the tail of
                         # the run in its queues: take it before the writers go away.
                         _wait_for_tail(executor, monitor.recorder, end_ns, namespace)
                         drain(executor, monitor.recorder)
                     break
+                now = time.monotonic()
+                if now - last_poll < POLL_PERIOD:
+                    continue  # a spin runs one callback: the checks below go at their own pace
+                last_poll = now
+                if bag is not None and now - last_flush >= FLUSH_PERIOD:
+                    bag.flush()  # after a SIGKILL every complete chunk is on disk
+                    last_flush = now
+                if progress is not None and duration:
+                    progress(monitor.data.latest_ns / NANOSECONDS, duration)
                 if monitor.recorder is not None and monitor.recorder.failure is not None:
                     reason = f"recording stopped: {monitor.recorder.failure}"
                     break
-                dead = [n for n, p in processes.items() if p.poll() is not None]
-                if dead:
-                    reason = f"{', '.join(dead)} exited early (see {logs}/{dead[0]}.log)"
+                failure = host.failure()
+                if failure is not None:
+                    reason = failure
                     break
             if stop.requested:
                 reason = "interrupted"
+        except NodeStartError as exc:
+            reason = str(exc)
+        except LaunchError:
+            raise
+        except Exception as exc:
+            if processes:
+                raise
+            # A composed node's callback raised: the run ends as if that node had died.
+            traceback.print_exc()
+            reason = f"a node failed: {type(exc).__name__}: {exc}"
         finally:
             signal.signal(signal.SIGINT, previous[0])
             signal.signal(signal.SIGTERM, previous[1])
-            exit_codes = _stop(processes)
+            exit_codes = host.stop()
             executor.shutdown()
             monitor.node.destroy_node()
             rclpy.try_shutdown()
     return LaunchOutcome(monitor.data.result(config, end_ns), reason, exit_codes, monitor.data.loop,
-                         monitor.data.warnings)
+                         monitor.data.warnings, monitor.data.first_state_time)
+
+
+class NodeStartError(RuntimeError):
+    """A composed node could not start (it refused its parameters): the run ends, saying why."""
+
+
+def composed_logging(logs: Path) -> list[str]:
+    """rcl's global arguments for composed nodes: their log lines go to a file in ``logs``
+    (as each process's output does with ``processes``), not to the launcher's terminal."""
+    os.environ["ROS_LOG_DIR"] = str(logs)  # read once, by rclpy.init
+    return ["rrrobot", "--ros-args", "--disable-stdout-logs"]
+
+
+def launcher_executor(*, composed: bool) -> Any:
+    """The executor that spins the monitor and, composed, every node of the stack."""
+    from rrrobot_msgs_py.ros import make_executor
+
+    return make_executor("events" if composed else "single")
+
+
+class NodeHost:
+    """Where the stack's nodes run: started one by one, watched, stopped together."""
+
+    drain_time = 0.5
+    """Seconds of listening after time stopped, for messages still on their way."""
+    match_settle = 0.3
+    """Seconds between seeing every endpoint in the graph and starting time: matching the
+    endpoints of a discovered pair takes a little longer than discovering them."""
+
+    def start(self, name: str, node: NodeLaunch) -> None:
+        raise NotImplementedError
+
+    def start_process(self, name: str, command: list[str]) -> None:
+        raise NotImplementedError
+
+    def failure(self) -> str | None:
+        """Why the run cannot go on (a node died or ended its run), or None."""
+        raise NotImplementedError
+
+    def stop(self) -> dict[str, int | None]:
+        """Stop every node (each says goodbye: the gait controller's zero command); exit codes."""
+        raise NotImplementedError
+
+
+class ProcessHost(NodeHost):
+    """Each node a process of its own session (a terminal's Ctrl-C reaches the launcher
+    alone, which stops the nodes in order), dying with the launcher (PARENT_ENV)."""
+
+    def __init__(self, logs: Path) -> None:
+        self.logs = logs
+        self.processes: dict[str, subprocess.Popen[bytes]] = {}
+
+    def start(self, name: str, node: NodeLaunch) -> None:
+        self.start_process(name, node_command(node))
+
+    def start_process(self, name: str, command: list[str]) -> None:
+        from rrrobot_msgs_py.ros import PARENT_ENV
+
+        log = (self.logs / f"{name}.log").open("wb")
+        self.processes[name] = subprocess.Popen(
+            command, stdout=log, stderr=subprocess.STDOUT,
+            env={**os.environ, PARENT_ENV: str(os.getpid())}, start_new_session=True)
+
+    def failure(self) -> str | None:
+        dead = [n for n, p in self.processes.items() if p.poll() is not None]
+        return f"{', '.join(dead)} exited early (see {self.logs}/{dead[0]}.log)" if dead else None
+
+    def stop(self) -> dict[str, int | None]:
+        return _stop(self.processes)
+
+
+class ComposedHost(ProcessHost):
+    """The nodes in this process, on the launcher's executor; ``--view`` stays a process.
+
+    A node's callback that raises ends the run (:class:`NodeStartError`, the traceback in the
+    log); a node that ends its own run (the simulator's broken model assumption) is reported
+    as a process's exit would be.
+    """
+
+    drain_time = 0.05
+    """Composed, nothing is on its way once the executor has nothing left to run."""
+    match_settle = 0.0
+    """One participant holds every endpoint: its graph and its matches cannot disagree."""
+
+    def __init__(self, executor: Any, logs: Path) -> None:
+        super().__init__(logs)
+        self.executor = executor
+        self.nodes: dict[str, Any] = {}
+
+    def start(self, name: str, node: NodeLaunch) -> None:
+        options: dict[str, Any] = {"match_stable": 0.0} if node.kind == "simulator" else {}
+        try:
+            instance = node_class(node.kind)(list(node.ros_args), **options)
+        except SystemExit as exc:  # a node refusing its parameters says why in one line
+            raise NodeStartError(f"{name}: {exc.code}") from None
+        self.nodes[name] = instance
+        self.executor.add_node(instance)
+
+    def failure(self) -> str | None:
+        for name, node in self.nodes.items():
+            reason = getattr(node, "exit_reason", None)
+            if reason is not None:
+                return f"{name} ended the run: {reason}"
+        return super().failure()
+
+    def stop(self) -> dict[str, int | None]:
+        import rclpy
+
+        codes = super().stop()
+        for name, node in self.nodes.items():
+            shutdown = getattr(node, "on_shutdown", None)
+            if shutdown is not None and rclpy.ok():
+                shutdown()
+            codes[name] = 1 if getattr(node, "exit_reason", None) is not None else 0
+            self.executor.remove_node(node)
+            node.destroy_node()
+        return codes
 
 
 CONNECT_TIMEOUT = 30.0
-DRAIN = 0.5
-"""Seconds of listening after time stopped, for messages still on their way."""
-MATCH_SETTLE = 0.3
-"""Seconds between seeing every endpoint in the graph and starting time: matching the
-endpoints of a discovered pair takes a little longer than discovering them."""
+POLL_PERIOD = 0.05
+"""Wall seconds between the launcher's checks (a dead node, a full disk, progress, flush)."""
 
 
 def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recording: bool,
-                          processes: dict[str, subprocess.Popen[bytes]], stop: Any, *,
+                          host: NodeHost, stop: Any, *,
                           ground_truth: bool = False, second_odometry: str | None = None) -> None:
     """Wait until every node's publishers and subscriptions are in the graph and the monitor's
     own subscriptions are matched with their publishers, then unpause: the first sample of
@@ -418,12 +576,12 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recor
                     if t in monitor.matched and monitor.matched[t] < needed_publishers[t]]
         if not missing:
             break
-        if any(p.poll() is not None for p in processes.values()):
+        if host.failure() is not None:
             return  # the caller reports the dead node
         if time.monotonic() > deadline:
             raise LaunchError(f"the stack did not connect within {CONNECT_TIMEOUT:.0f} s: "
                                f"missing {', '.join(missing)}")
-    _spin_for(executor, MATCH_SETTLE)
+    _spin_for(executor, host.match_settle)
     set_paused(node, executor, namespace, False, stop)
 
 

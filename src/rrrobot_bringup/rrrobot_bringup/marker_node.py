@@ -3,7 +3,8 @@
 :mod:`rrrobot_bringup.markers`.
 
 It reads the stack with the viewers' best-effort QoS, so the lockstep simulator never waits for
-it, and publishes at most ``marker_rate`` frames per sim second.
+it, and publishes at most ``marker_rate`` frames per sim second, none while nothing subscribes
+to ``robot_markers`` (the tracks still grow, so a viewer that joins sees the whole path).
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ from rrrobot_msgs_py.ros import (
 class MarkerNode(Node):
     PARAMETER_TABLE = ROBOT_MARKERS
 
-    def __init__(self) -> None:
-        super().__init__("robot_markers")
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__("robot_markers", cli_args=cli_args)
         self.params = ParameterBinder(self, ROBOT_MARKERS, lambda changes: None)  # all read-only
         v = self.params.values
         try:
@@ -72,11 +73,13 @@ class MarkerNode(Node):
     def _on_joint_state(self, data: bytes) -> MarkerArrayMsg | None:
         if not self.view.wants(names.JOINT_STATES, CdrReader(data).time()):
             return None
+        self.view.drawing = self._markers_pub.has_readers()
         return self.view.on_joint_state(JointStateMsg.decode(data))
 
     def _on_ground_truth(self, data: bytes) -> MarkerArrayMsg | None:
         if not self.view.wants(names.GROUND_TRUTH, CdrReader(data).time()):
             return None
+        self.view.drawing = self._markers_pub.has_readers()
         return self.view.on_ground_truth(OdometryMsg.decode(data))
 
     def _on_odom(self, data: bytes) -> MarkerArrayMsg | None:

@@ -244,6 +244,9 @@ class RobotMarkers:
         self._position: Vector3 | None = None
         self._last_ns: int | None = None
         self._wanted: dict[str, int] = {}
+        self.drawing = True
+        """False while nobody reads the frames: the tracks and the latest state are kept, no
+        frame is built (drawing one costs more than everything else the node does)."""
 
     def _new_period(self, stamp_ns: int, last_ns: int | None) -> bool:
         """True for the first stamp of a period, and after the clock jumped back (a bag replayed)."""
@@ -275,7 +278,7 @@ class RobotMarkers:
         self.tracks["odom_path"].add(msg.position[0], msg.position[1])
 
     def _frame(self, stamp_ns: int, position: Vector3) -> MarkerArrayMsg | None:
-        if not self._new_period(stamp_ns, self._last_ns):
+        if not self.drawing or not self._new_period(stamp_ns, self._last_ns):
             return None
         assert self._joints is not None
         try:

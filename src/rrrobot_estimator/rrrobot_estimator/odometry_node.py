@@ -36,8 +36,8 @@ NANOSECONDS = 1_000_000_000
 class OdometryNode(Node):
     PARAMETER_TABLE = ODOMETRY
 
-    def __init__(self) -> None:
-        super().__init__("odometry")
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__("odometry", cli_args=cli_args)
         self.params = ParameterBinder(self, ODOMETRY, self._on_parameters)
         self.odometry = configure.odometry(self.params.values)
         self.diagnostics = Diagnostics(self, "rrrobot_estimator")

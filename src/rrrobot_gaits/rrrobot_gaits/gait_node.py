@@ -51,8 +51,8 @@ gone within a second."""
 class GaitControllerNode(Node):
     PARAMETER_TABLE = GAIT_CONTROLLER
 
-    def __init__(self) -> None:
-        super().__init__("gait_controller")
+    def __init__(self, cli_args: list[str] | None = None) -> None:
+        super().__init__("gait_controller", cli_args=cli_args)
         self.params = ParameterBinder(self, GAIT_CONTROLLER, self._on_parameters)
         v = self.params.values
         self.controller = configure.controller(v)

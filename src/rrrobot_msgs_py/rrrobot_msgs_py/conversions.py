@@ -37,7 +37,9 @@ def roll_yaw_from_quaternion(q: Sequence[float]) -> tuple[float, float]:
 
 def _diagonal(values: Sequence[float]) -> tuple[float, ...]:
     n = len(values)
-    return tuple(values[i] if i == j else 0.0 for i in range(n) for j in range(n))
+    matrix = [0.0] * (n * n)
+    matrix[::n + 1] = values
+    return tuple(matrix)
 
 
 def odometry_estimate(

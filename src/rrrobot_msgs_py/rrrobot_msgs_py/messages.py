@@ -7,10 +7,12 @@ tests check the encoding against rclpy's own serializer.
 
 from __future__ import annotations
 
+import functools
+import struct
 from dataclasses import dataclass, field
 from typing import ClassVar, Protocol, TypeVar
 
-from rrrobot_msgs_py.cdr import CdrError, CdrReader, CdrWriter
+from rrrobot_msgs_py.cdr import ENCAPSULATION, CdrError, CdrReader, CdrWriter
 
 UNKNOWN_COVARIANCE = (-1.0,) + (0.0,) * 8
 """sensor_msgs/Imu convention: covariance[0] = -1 marks the quantity as not provided."""
@@ -38,27 +40,155 @@ class JointStateMsg:
     frame_id: str = ""
 
     def encode(self) -> bytes:
-        w = CdrWriter()
-        w.time(self.stamp_ns)
-        w.string(self.frame_id)
-        w.string_sequence(self.name)
-        w.float64_sequence(self.position)
-        w.float64_sequence(self.velocity)
-        w.float64_sequence(self.effort)
-        return w.getvalue()
+        layout = _JOINT_STATE_LAYOUTS.get((self.frame_id, self.name, len(self.position),
+                                           len(self.velocity), len(self.effort)))
+        if layout is None:
+            layout = _joint_state_layout(self.frame_id, self.name, len(self.position),
+                                         len(self.velocity), len(self.effort))
+        opening, tail = layout
+        sec, nanosec = divmod(self.stamp_ns, 1_000_000_000)
+        return b"".join((ENCAPSULATION, _STAMP.pack(sec, nanosec), opening, tail.pack(
+            len(self.position), *self.position, len(self.velocity), *self.velocity,
+            len(self.effort), *self.effort)))
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> JointStateMsg:
+        if isinstance(data, bytes) and data.startswith(_LITTLE_ENDIAN):
+            for opening, frame, names in _JOINT_STATE_OPENINGS:
+                if data.startswith(opening, _OPENING_AT):
+                    try:
+                        return cls._decode_after(data, frame, names, _OPENING_AT + len(opening))
+                    except struct.error:
+                        break  # truncated: the general reader says where
         r = CdrReader(data)
         stamp = r.time()
         frame = r.string()
-        return cls(stamp, r.string_sequence(), r.float64_sequence(), r.float64_sequence(),
-                   r.float64_sequence(), frame)
+        msg = cls(stamp, r.string_sequence(), r.float64_sequence(), r.float64_sequence(),
+                  r.float64_sequence(), frame)
+        if isinstance(data, bytes):
+            _remember_opening(frame, msg.name)
+        return msg
+
+    @classmethod
+    def _decode_after(cls, data: bytes, frame: str, names: tuple[str, ...], offset: int) -> JointStateMsg:
+        """The float sequences after a known opening (frame id and names) that ends at ``offset``."""
+        sequences = []
+        for _ in range(3):
+            offset += -(offset - 4) % 4
+            (count,) = _U32.unpack_from(data, offset)
+            offset += 4
+            if count:
+                offset += -(offset - 4) % 8
+                sequences.append(_doubles(count).unpack_from(data, offset))
+                offset += 8 * count
+            else:
+                sequences.append(())
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        return cls(sec * 1_000_000_000 + nanosec, names, sequences[0], sequences[1], sequences[2], frame)
 
     def by_name(self, field_name: str) -> dict[str, float]:
         """One of position/velocity/effort keyed by joint name (missing entries left out)."""
         values = getattr(self, field_name)
         return dict(zip(self.name, values, strict=False))
+
+
+# The messages of one stream share their opening (frame id, joint names) and their layout: the
+# stack's hot path encodes and decodes JointState through a cache of both instead of field by
+# field (a third of the time), with the same bytes and values as the general codec (tested).
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time, right after the encapsulation header
+_OPENING_AT = len(ENCAPSULATION) + _STAMP.size
+_LITTLE_ENDIAN = ENCAPSULATION[:2]
+_U32 = struct.Struct("<I")
+_JointStateKey = tuple[str, tuple[str, ...], int, int, int]
+_JOINT_STATE_LAYOUTS: dict[_JointStateKey, tuple[bytes, struct.Struct]] = {}
+_JOINT_STATE_OPENINGS: list[tuple[bytes, str, tuple[str, ...]]] = []
+_LAYOUT_LIMIT = 16
+"""Layouts and openings kept: a process sees a handful (states, commands, references)."""
+
+
+@functools.lru_cache(maxsize=64)
+def _doubles(count: int) -> struct.Struct:
+    return struct.Struct(f"<{count}d")
+
+
+def _opening(frame: str, names: tuple[str, ...]) -> bytes:
+    """The CDR of frame id and names, as they follow the stamp."""
+    w = CdrWriter()
+    w.time(0)
+    w.string(frame)
+    w.string_sequence(names)
+    return w.getvalue()[_OPENING_AT:]
+
+
+def _joint_state_layout(frame: str, names: tuple[str, ...], positions: int, velocities: int,
+                        efforts: int) -> tuple[bytes, struct.Struct]:
+    """The opening and a struct for the three (count, doubles) sequences with their padding."""
+    opening = _opening(frame, names)
+    offset = _OPENING_AT + len(opening)
+    fmt = "<"
+    for count in (positions, velocities, efforts):
+        pad = -(offset - 4) % 4
+        fmt += f"{pad}xI" if pad else "I"
+        offset += pad + 4
+        if count:
+            pad = -(offset - 4) % 8
+            fmt += f"{pad}x{count}d" if pad else f"{count}d"
+            offset += pad + 8 * count
+    layout = (opening, struct.Struct(fmt))
+    if len(_JOINT_STATE_LAYOUTS) < _LAYOUT_LIMIT:
+        _JOINT_STATE_LAYOUTS[(frame, names, positions, velocities, efforts)] = layout
+    return layout
+
+
+def _remember_opening(frame: str, names: tuple[str, ...]) -> None:
+    if len(_JOINT_STATE_OPENINGS) < _LAYOUT_LIMIT:
+        _JOINT_STATE_OPENINGS.append((_opening(frame, names), frame, names))
+
+
+class _StringsThenDoubles:
+    """The layout cache of a message that is a stamp, strings (frame ids), then a fixed
+    number of doubles (Imu, Odometry)."""
+
+    def __init__(self, count: int) -> None:
+        self.tail = struct.Struct(f"<{count}d")
+        self.openings: dict[tuple[str, ...], bytes] = {}
+
+    def opening(self, strings: tuple[str, ...]) -> bytes:
+        """The strings' CDR and the padding before the doubles."""
+        opening = self.openings.get(strings)
+        if opening is None:
+            w = CdrWriter()
+            w.time(0)
+            for text in strings:
+                w.string(text)
+            w.float64(0.0)  # aligns it; the double itself is cut off
+            opening = w.getvalue()[_OPENING_AT:-8]
+            if len(self.openings) < _LAYOUT_LIMIT:
+                self.openings[strings] = opening
+        return opening
+
+    def encode(self, stamp_ns: int, strings: tuple[str, ...], *values: float) -> bytes:
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        return b"".join((ENCAPSULATION, _STAMP.pack(sec, nanosec), self.opening(strings),
+                         self.tail.pack(*values)))
+
+    def decode(self, data: bytes | memoryview) -> tuple[int, tuple[str, ...], tuple[float, ...]] | None:
+        """(stamp, strings, doubles) of bytes with a known opening; None: read field by field."""
+        if not isinstance(data, bytes) or not data.startswith(_LITTLE_ENDIAN):
+            return None
+        for strings, opening in self.openings.items():
+            if data.startswith(opening, _OPENING_AT):
+                try:
+                    values = self.tail.unpack_from(data, _OPENING_AT + len(opening))
+                except struct.error:
+                    return None  # truncated: the general reader says where
+                sec, nanosec = _STAMP.unpack_from(data, 4)
+                return sec * 1_000_000_000 + nanosec, strings, values
+        return None
+
+
+_IMU_LAYOUT = _StringsThenDoubles(4 + 9 + 3 + 9 + 3 + 9)
+_ODOMETRY_LAYOUT = _StringsThenDoubles(3 + 4 + 36 + 3 + 3 + 36)
 
 
 @dataclass(frozen=True)
@@ -76,19 +206,18 @@ class ImuMsg:
     linear_acceleration_covariance: tuple[float, ...] = UNKNOWN_COVARIANCE
 
     def encode(self) -> bytes:
-        w = CdrWriter()
-        w.time(self.stamp_ns)
-        w.string(self.frame_id)
-        w.float64_array(self.orientation)
-        w.float64_array(self.orientation_covariance)
-        w.float64_array(self.angular_velocity)
-        w.float64_array(self.angular_velocity_covariance)
-        w.float64_array(self.linear_acceleration)
-        w.float64_array(self.linear_acceleration_covariance)
-        return w.getvalue()
+        return _IMU_LAYOUT.encode(
+            self.stamp_ns, (self.frame_id,), *self.orientation, *self.orientation_covariance,
+            *self.angular_velocity, *self.angular_velocity_covariance, *self.linear_acceleration,
+            *self.linear_acceleration_covariance)
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> ImuMsg:
+        known = _IMU_LAYOUT.decode(data)
+        if known is not None:
+            stamp, (frame,), v = known
+            return cls(stamp, frame, (v[0], v[1], v[2], v[3]), (v[13], v[14], v[15]), v[4:13],
+                       v[16:25], (v[25], v[26], v[27]), v[28:37])
         r = CdrReader(data)
         stamp, frame = r.time(), r.string()
         qx, qy, qz, qw = r.float64_array(4)
@@ -97,6 +226,7 @@ class ImuMsg:
         rate_cov = r.float64_array(9)
         ax, ay, az = r.float64_array(3)
         acc_cov = r.float64_array(9)
+        _IMU_LAYOUT.opening((frame,))
         return cls(stamp, frame, (qx, qy, qz, qw), (wx, wy, wz), orientation_cov, rate_cov,
                    (ax, ay, az), acc_cov)
 
@@ -117,20 +247,17 @@ class OdometryMsg:
     twist_covariance: tuple[float, ...]
 
     def encode(self) -> bytes:
-        w = CdrWriter()
-        w.time(self.stamp_ns)
-        w.string(self.frame_id)
-        w.string(self.child_frame_id)
-        w.float64_array(self.position)
-        w.float64_array(self.orientation)
-        w.float64_array(self.pose_covariance)
-        w.float64_array(self.linear)
-        w.float64_array(self.angular)
-        w.float64_array(self.twist_covariance)
-        return w.getvalue()
+        return _ODOMETRY_LAYOUT.encode(
+            self.stamp_ns, (self.frame_id, self.child_frame_id), *self.position, *self.orientation,
+            *self.pose_covariance, *self.linear, *self.angular, *self.twist_covariance)
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> OdometryMsg:
+        known = _ODOMETRY_LAYOUT.decode(data)
+        if known is not None:
+            stamp, (frame, child), v = known
+            return cls(stamp, frame, child, (v[0], v[1], v[2]), (v[3], v[4], v[5], v[6]), v[7:43],
+                       (v[43], v[44], v[45]), (v[46], v[47], v[48]), v[49:85])
         r = CdrReader(data)
         stamp, frame, child = r.time(), r.string(), r.string()
         x, y, z = r.float64_array(3)
@@ -138,6 +265,7 @@ class OdometryMsg:
         pose_cov = r.float64_array(36)
         vx, vy, vz = r.float64_array(3)
         wx, wy, wz = r.float64_array(3)
+        _ODOMETRY_LAYOUT.opening((frame, child))
         return cls(stamp, frame, child, (x, y, z), (qx, qy, qz, qw), pose_cov, (vx, vy, vz),
                    (wx, wy, wz), r.float64_array(36))
 
@@ -150,9 +278,7 @@ class ClockMsg:
     stamp_ns: int
 
     def encode(self) -> bytes:
-        w = CdrWriter()
-        w.time(self.stamp_ns)
-        return w.getvalue()
+        return ENCAPSULATION + _STAMP.pack(*divmod(self.stamp_ns, 1_000_000_000))
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> ClockMsg:

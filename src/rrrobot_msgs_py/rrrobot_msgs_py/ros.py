@@ -14,7 +14,6 @@ import signal
 import sys
 import time
 from collections.abc import Callable, Mapping
-from importlib.metadata import entry_points
 from types import ModuleType
 from typing import Any
 
@@ -97,13 +96,19 @@ class RawPublisher:
         reader before it is matched, and a volatile sample published in between is lost."""
         return self.matched >= self._publisher.get_subscription_count()
 
+    def has_readers(self) -> bool:
+        """True while any subscription to this topic is in the graph."""
+        return bool(self._publisher.get_subscription_count())
+
     def publish(self, data: bytes, stamp_ns: int = 0) -> bool:
-        deadline = time.monotonic() + BLOCKED_PUBLISH_LIMIT
+        deadline = None
         while True:
             try:
                 self._publisher.publish(data)
                 return True
             except RCLError as exc:
+                if deadline is None:
+                    deadline = time.monotonic() + BLOCKED_PUBLISH_LIMIT
                 if self._retry and rclpy.ok() and time.monotonic() < deadline:
                     self.blocked += 1
                     continue
@@ -331,13 +336,18 @@ class Diagnostics:
                 logger.warning(f"{key}: {message}")
 
 
-def make_executor() -> Executor:
-    """rclpy's SingleThreadedExecutor; ``RRROBOT_EXECUTOR=events`` selects the C++
-    EventsExecutor (experimental in Jazzy). The latter costs about half the time per lockstep
-    step, but on a loaded machine (load average 8-16 on 2 cores) it was seen to stop
-    delivering one of a node's subscriptions mid-run, silently: a recording then missed
-    samples. Losing nothing comes first."""
-    if os.environ.get("RRROBOT_EXECUTOR", "single") == "events":
+def make_executor(default: str = "single") -> Executor:
+    """rclpy's SingleThreadedExecutor (``default`` "single") or the C++ EventsExecutor
+    ("events", experimental in Jazzy); ``RRROBOT_EXECUTOR`` overrides ``default``.
+
+    Each node's own process spins the SingleThreadedExecutor: with the EventsExecutor, on a
+    loaded machine (load average 8-16 on 2 cores), a node process was seen to stop receiving
+    one of its subscriptions mid-run, silently, and a recording then missed samples. The
+    composed stack (``rrrobot launch``) spins the EventsExecutor: it costs a third of the
+    Python time per message, and there every sample's delivery is checked (the lockstep loop
+    answers each state; the recording's streams are counted at the end).
+    """
+    if os.environ.get("RRROBOT_EXECUTOR", default) == "events":
         try:
             from rclpy.experimental import EventsExecutor
         except ImportError:
@@ -452,6 +462,8 @@ def _help_text(node_factory: Callable[[], Node]) -> str:
 def node_help(module: ModuleType, table: Mapping[str, ParameterSpec], *, sim_time: bool = True) -> str:
     """A node's ``--help``: its module's docstring, how ``ros2 run`` starts it (the console
     script that runs the module's ``main``) and its parameters with defaults, units, ranges."""
+    from importlib.metadata import entry_points
+
     name = module.__spec__.name if module.__spec__ is not None else module.__name__
     executables = sorted(e.name for e in entry_points(group="console_scripts") if e.value == f"{name}:main")
     command = f"ros2 run {name.split('.')[0]} {executables[0] if executables else name}"

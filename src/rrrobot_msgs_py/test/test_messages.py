@@ -148,3 +148,72 @@ def test_shift_leading_time_moves_header_stamps_and_clock() -> None:
     assert ClockMsg.decode(shift_leading_time(ClockMsg(5).encode(), 10)).stamp_ns == 15
     with pytest.raises(CdrError):
         shift_leading_time(b"\x00\x01\x00\x00\x05", 1)
+
+
+def _joint_state_field_by_field(msg: JointStateMsg) -> bytes:
+    from rrrobot_msgs_py.cdr import CdrWriter
+
+    w = CdrWriter()
+    w.time(msg.stamp_ns)
+    w.string(msg.frame_id)
+    w.string_sequence(msg.name)
+    for values in (msg.position, msg.velocity, msg.effort):
+        w.float64_sequence(values)
+    return w.getvalue()
+
+
+@pytest.mark.parametrize("msg", [
+    SAMPLES[0], SAMPLES[2], SAMPLES[6], SAMPLES[7],
+    JointStateMsg(0, ()), JointStateMsg(5, ("a",), (1.0,), (), (2.0,), "f"),
+    JointStateMsg(2**31 * 1_000_000_000 - 1, ("abc", "de"), (), (1.0, 2.0), (), "frame_x"),
+])
+def test_joint_state_layout_cache_gives_the_field_by_field_bytes_and_values(msg: JointStateMsg) -> None:
+    data = msg.encode()
+    assert data == _joint_state_field_by_field(msg)
+    assert msg.encode() == data  # the cached layout, the second time
+    assert JointStateMsg.decode(data) == msg
+    assert JointStateMsg.decode(data) == msg  # the remembered opening
+    assert JointStateMsg.decode(memoryview(data)) == msg
+    with pytest.raises(CdrError):
+        JointStateMsg.decode(data[:-1] if len(msg.effort) else data[:-4])
+    # Nonzero padding (rmw leaves it uninitialised) is not the cached opening: read field by field.
+    if len(msg.frame_id) % 4 != 3:
+        pad_at = 12 + 4 + len(msg.frame_id) + 1
+        padded = data[:pad_at] + b"\xff" + data[pad_at + 1:]
+        assert JointStateMsg.decode(padded) == msg
+
+
+def _fixed_field_by_field(msg: ImuMsg | OdometryMsg) -> bytes:
+    from rrrobot_msgs_py.cdr import CdrWriter
+
+    w = CdrWriter()
+    w.time(msg.stamp_ns)
+    if isinstance(msg, ImuMsg):
+        w.string(msg.frame_id)
+        arrays = (msg.orientation, msg.orientation_covariance, msg.angular_velocity,
+                  msg.angular_velocity_covariance, msg.linear_acceleration,
+                  msg.linear_acceleration_covariance)
+    else:
+        w.string(msg.frame_id)
+        w.string(msg.child_frame_id)
+        arrays = (msg.position, msg.orientation, msg.pose_covariance, msg.linear, msg.angular,
+                  msg.twist_covariance)
+    for values in arrays:
+        w.float64_array(values)
+    return w.getvalue()
+
+
+@pytest.mark.parametrize("msg", [SAMPLES[1], SAMPLES[3], SAMPLES[4], SAMPLES[5],
+                                 conversions.imu(9, 0.0, 0.0, (0.0, 0.0, 0.0), frame_id="imu_link7")],
+                         ids=lambda m: type(m).__name__)
+def test_imu_and_odometry_layout_cache_gives_the_field_by_field_bytes_and_values(
+        msg: ImuMsg | OdometryMsg) -> None:
+    data = msg.encode()
+    assert data == _fixed_field_by_field(msg)
+    cls = type(msg)
+    assert cls.decode(data) == msg and cls.decode(memoryview(data)) == msg
+    with pytest.raises(CdrError):
+        cls.decode(data[:-1])
+    padded = data[:16 + len(msg.frame_id) + 1] + b"\xff" + data[16 + len(msg.frame_id) + 2:]
+    if len(msg.frame_id) % 4 != 3:  # a padding byte there: not the cached opening
+        assert cls.decode(padded) == msg

@@ -57,7 +57,13 @@ from rrrobot_msgs_py.ros import (
 )
 from rrrobot_sim import configure
 from rrrobot_sim.imu import ImuSensor
-from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, CommandError, DivergenceError
+from rrrobot_sim.simulation import (
+    NANOSECONDS,
+    AssumptionError,
+    CommandError,
+    DivergenceError,
+    SimulationState,
+)
 from rrrobot_sim.stepping import CommandWatchdog, Lockstep, LoopStatistics, command_torques
 
 REPORT_PERIOD = 5.0
@@ -77,8 +83,13 @@ class SimulatorNode(Node):
     PARAMETER_TABLE = SIMULATOR
     SIM_TIME = False
 
-    def __init__(self) -> None:
-        super().__init__("simulator")
+    def __init__(self, cli_args: list[str] | None = None, *, match_stable: float = MATCH_STABLE) -> None:
+        """``cli_args`` are this node's own ROS arguments (``--ros-args ...``), as a component
+        container passes them; ``match_stable`` is how long every reader must have stayed
+        matched before time starts (:data:`MATCH_STABLE`; 0 when composed with the launcher,
+        whose view of the graph is this node's own, so it cannot lag)."""
+        super().__init__("simulator", cli_args=cli_args)
+        self.match_stable = match_stable
         self.params = ParameterBinder(self, SIMULATOR, self._on_parameters, sim_time=self.SIM_TIME)
         v = self.params.values
         self.sim = configure.simulation(v, self._initial_legs(v))
@@ -156,8 +167,7 @@ class SimulatorNode(Node):
     def step_ns(self) -> int:
         return round(NANOSECONDS / float(self.params.values["publish_rate"]))
 
-    def _joint_states(self) -> bytes:
-        s = self.sim.state
+    def _joint_states(self, s: SimulationState) -> bytes:
         return conversions.joint_state(s.time_ns, self.sim.model.name, s.legs, s.leg_rates, s.effort,
                                        s.roll, s.yaw, s.roll_rate, s.yaw_rate, s.pitch, s.pitch_rate).encode()
 
@@ -165,7 +175,7 @@ class SimulatorNode(Node):
         s = self.sim.state
         t = s.time_ns
         # joint_states first: it is what the controller answers, the lockstep critical path.
-        self._state_pub.publish(self._joint_states(), t)
+        self._state_pub.publish(self._joint_states(s), t)
         if self.params.values["publish_clock"]:
             self._clock_pub.publish(ClockMsg(t).encode(), t)
         self._imu_pub.publish(configure.imu_message(self.imu, s).encode(), t)
@@ -179,9 +189,9 @@ class SimulatorNode(Node):
     def _resend_state(self) -> None:
         """Only ``joint_states`` again: it is what the controller answers; ``/clock`` and
         ``imu`` of the same instant went out already and have not changed."""
-        t = self.sim.state.time_ns
-        self._state_pub.publish(self._joint_states(), t)
-        self.lockstep.published(t, time.monotonic())
+        s = self.sim.state
+        self._state_pub.publish(self._joint_states(s), s.time_ns)
+        self.lockstep.published(s.time_ns, time.monotonic())
 
     def _publish_first_state(self, now: float) -> None:
         """Time (re)starts: publish once every reader is matched, so none misses this state."""
@@ -195,7 +205,7 @@ class SimulatorNode(Node):
             self._matched_since = None
         elif self._matched_since is None:
             self._matched_since = now
-        if (self._matched_since is not None and now - self._matched_since >= MATCH_STABLE) \
+        if (self._matched_since is not None and now - self._matched_since >= self.match_stable) \
                 or now >= self._first_state_due:
             self._first_state_due = None
             self._matched_since = None
@@ -249,12 +259,12 @@ class SimulatorNode(Node):
     # -- commands in ----------------------------------------------------------------------------
 
     def _on_command(self, data: bytes) -> None:
-        stamp = self.sim.state.time_ns
         try:
             msg = JointStateMsg.decode(data)
             torques = self.sim.limit(command_torques(msg.name, msg.effort))
         except (CdrError, CommandError) as exc:
-            self.diagnostics.report(DiagnosticStatusMsg.WARN, "rejected command", str(exc), stamp)
+            self.diagnostics.report(DiagnosticStatusMsg.WARN, "rejected command", str(exc),
+                                    self.sim.state.time_ns)
             return
         if self.lockstep_mode:
             if not self.paused and self.lockstep.steps_on(msg.stamp_ns):
