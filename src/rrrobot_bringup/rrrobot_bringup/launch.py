@@ -206,11 +206,14 @@ class Monitor:
     """
 
     def __init__(self, namespace: str, config: RunConfig, bag: BagWriter | None = None,
-                 end_ns: int | None = None, second_odometry: str | None = None) -> None:
+                 end_ns: int | None = None, second_odometry: str | None = None, *,
+                 local: bool = False) -> None:
+        """``local``: the nodes run in this process; the streams of LOCAL_TOPICS are taken
+        straight from their publishers (:func:`rrrobot_msgs_py.ros.add_local_reader`)."""
         from rclpy.node import Node
 
         from rrrobot_bringup.recorder import STACK_TOPICS, Recorder, count_matches
-        from rrrobot_msgs_py.ros import msg_type, topic_qos
+        from rrrobot_msgs_py.ros import add_local_reader, msg_type, topic_qos
 
         self.data = Collected(step_ns=config.step_ns,
                               limit=SAMPLE_LIMIT if end_ns is not None else OPEN_ENDED_SAMPLE_LIMIT)
@@ -231,18 +234,36 @@ class Monitor:
         extra: tuple[str, ...] = (names.GROUND_TRUTH,) if config.simulator["model"] == "rolling" else ()
         if second_odometry is not None:
             extra += (names.SECOND_ODOM[second_odometry],)
+        local_topics = LOCAL_TOPICS if local else ()
+        topics = STACK_TOPICS + extra if bag is not None else SUMMARY_TOPICS + extra
+        self.dds_topics = {names.resolve(t, namespace) for t in topics if t not in local_topics}
+        """The monitor's subscriptions over DDS (resolved), each a reader the stack must see."""
+        self._local: list[tuple[str, Callable[[bytes], None]]] = []
         if bag is not None:
-            self.recorder = Recorder(self.node, bag, STACK_TOPICS + extra, namespace,
-                                     on_message=self.handle, announce=False, end_ns=end_ns)
+            self.recorder = Recorder(self.node, bag, topics, namespace, on_message=self.handle,
+                                     announce=False, end_ns=end_ns, local=local_topics)
             self.matched = self.recorder.matched
-        else:
-            # Only what the summary needs: every extra stream costs the lockstep loop CPU.
-            for topic in SUMMARY_TOPICS + extra:
-                resolved = names.resolve(topic, namespace)
-                self.node.create_subscription(msg_type(topic), resolved,
-                                              functools.partial(self.handle, resolved),
-                                              topic_qos(topic), raw=True,
+            return
+        # Only what the summary needs: every extra stream costs the lockstep loop CPU.
+        for topic in topics:
+            resolved = names.resolve(topic, namespace)
+            reader = functools.partial(self.handle, resolved)
+            if resolved in self.dds_topics:
+                self.node.create_subscription(msg_type(topic), resolved, reader, topic_qos(topic),
+                                              raw=True,
                                               event_callbacks=count_matches(self.matched, resolved))
+            else:
+                add_local_reader(resolved, reader)
+                self._local.append((resolved, reader))
+
+    def close(self) -> None:
+        """Stop taking samples from this process's publishers."""
+        from rrrobot_msgs_py.ros import remove_local_reader
+
+        for topic, reader in self._local:
+            remove_local_reader(topic, reader)
+        if self.recorder is not None:
+            self.recorder.close()
 
     def handle(self, topic: str, raw: bytes) -> None:
         handler = self._handlers.get(topic)
@@ -297,6 +318,12 @@ class Monitor:
 
 SUMMARY_TOPICS = (names.JOINT_STATES, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS)
 """What the monitor reads when it does not record."""
+LOCAL_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS, names.GAIT_REFERENCE,
+                names.ODOM, names.GROUND_TRUTH, names.ROBOT_MARKERS, *names.SECOND_ODOM.values())
+"""What the composed stack's monitor and recorder take straight from the nodes' publishers:
+the streams only the stack's own nodes publish, nearly one sample per step each (in lockstep,
+a DDS delivery per sample is most of what recording would cost). /diagnostics, gait and
+leg_targets, which outside nodes publish too, come over DDS."""
 
 
 @dataclass
@@ -350,7 +377,7 @@ def launch(
         rclpy.init(args=None if processes else composed_logging(logs),
                    signal_handler_options=SignalHandlerOptions.NO)
         end_ns = None if duration is None else round(duration * NANOSECONDS)
-        monitor = Monitor(namespace, config, bag, end_ns, second_odometry)
+        monitor = Monitor(namespace, config, bag, end_ns, second_odometry, local=not processes)
         executor = launcher_executor(composed=not processes)
         executor.add_node(monitor.node)
         host: NodeHost = ProcessHost(logs) if processes else ComposedHost(executor, logs)
@@ -362,7 +389,7 @@ def launch(
                 host.start(name, node)
             if view_port is not None:
                 host.start_process("view", view_command(view_port, namespace))
-            _start_when_connected(monitor, executor, namespace, bag is not None, host, stop,
+            _start_when_connected(monitor, executor, namespace, host, stop,
                                   ground_truth=config.simulator["model"] == "rolling",
                                   second_odometry=second_odometry)
             last_flush = last_poll = time.monotonic()
@@ -409,6 +436,7 @@ def launch(
         finally:
             signal.signal(signal.SIGINT, previous[0])
             signal.signal(signal.SIGTERM, previous[1])
+            monitor.close()  # what the nodes publish on their way out is not part of the run
             exit_codes = host.stop()
             executor.shutdown()
             monitor.node.destroy_node()
@@ -539,32 +567,32 @@ POLL_PERIOD = 0.05
 """Wall seconds between the launcher's checks (a dead node, a full disk, progress, flush)."""
 
 
-def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, recording: bool,
-                          host: NodeHost, stop: Any, *,
+def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, host: NodeHost,
+                          stop: Any, *,
                           ground_truth: bool = False, second_odometry: str | None = None) -> None:
     """Wait until every node's publishers and subscriptions are in the graph and the monitor's
     own subscriptions are matched with their publishers, then unpause: the first sample of
     every stream then reaches every reader."""
     node = monitor.node
     r = functools.partial(names.resolve, namespace=namespace)
-    # The nodes' own subscriptions (/clock: the controller's and the odometry's sim time),
-    # plus the monitor's (/imu, /joint_commands and /clock only when recording).
-    # The marker node reads joint_states and odom too, and its markers are recorded from t = 0.
-    needed_subscribers = {r(names.JOINT_STATES): 3, r(names.IMU): 1 + int(recording),
-                          r(names.JOINT_COMMANDS): 1 + int(recording), names.CLOCK: 2 + int(recording),
-                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 2}
+    # The nodes' own subscriptions (/clock: the sim time of the controller, the odometry and
+    # the marker node, which reads joint_states, odom and ground_truth too: its markers are
+    # recorded from t = 0), plus each of the monitor's over DDS.
+    needed_subscribers = {r(names.JOINT_STATES): 2, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
+                          names.CLOCK: 3, r(names.GAIT_REFERENCE): 0, r(names.ODOM): 1}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1,
                          r(names.ROBOT_MARKERS): 1}
-    if ground_truth:  # the simulator's; the monitor's and the marker node's subscriptions
-        needed_subscribers[r(names.GROUND_TRUTH)] = 2
+    if ground_truth:  # the simulator's, read by the marker node
+        needed_subscribers[r(names.GROUND_TRUTH)] = 1
         needed_publishers[r(names.GROUND_TRUTH)] = 1
-    if second_odometry is not None:  # its imu and clock subscriptions, its odom, the recorder's
+    if second_odometry is not None:  # its imu and clock subscriptions, its odom
         needed_subscribers[r(names.IMU)] += 1
         needed_subscribers[names.CLOCK] += 1
         needed_publishers[r(names.SECOND_ODOM[second_odometry])] = 1
-        if recording:
-            needed_subscribers[r(names.SECOND_ODOM[second_odometry])] = 1
+    for topic in monitor.dds_topics:
+        if topic in needed_publishers:
+            needed_subscribers[topic] = needed_subscribers.get(topic, 0) + 1
     deadline = time.monotonic() + CONNECT_TIMEOUT
     while not stop.requested:
         executor.spin_once(timeout_sec=0.05)

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from rrrobot_bags import BagError, BagWriter
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
-from rrrobot_msgs_py.ros import message_class, qos_profile
+from rrrobot_msgs_py.ros import add_local_reader, message_class, qos_profile, remove_local_reader
 
 STACK_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS, names.GAIT,
                 names.LEG_TARGETS, names.GAIT_REFERENCE, names.ODOM, names.DIAGNOSTICS,
@@ -91,13 +91,17 @@ class Recorder:
     sees every message after it is written. A write error ends recording and is kept in
     :attr:`failure`. With ``end_ns``, messages whose log time is later
     are not written: a run of duration D holds exactly the samples of [0, D] on every topic,
-    however long the stack takes to stop.
+    however long the stack takes to stop. Topics in ``local`` are taken from this process's
+    own publishers (:func:`rrrobot_msgs_py.ros.add_local_reader`), not through DDS: every
+    sample, in publish order, and never behind; :meth:`close` lets go of them.
     """
 
     def __init__(self, node: Node, bag: BagWriter, topics: Iterable[str], namespace: str = "",
                  on_message: Callable[[str, bytes], None] | None = None, *,
-                 announce: bool = True, end_ns: int | None = None) -> None:
+                 announce: bool = True, end_ns: int | None = None, local: Iterable[str] = ()) -> None:
         self.node = node
+        self._local = {names.resolve(t, namespace) for t in local}
+        self._local_readers: list[tuple[str, Callable[[bytes], None]]] = []
         self.end_ns = end_ns
         self.sim_now_ns = 0
         """The latest /clock value: the log time of messages without a stamp. The recorder
@@ -133,12 +137,21 @@ class Recorder:
     def _subscribe(self, topic: str, type_name: str, qos: QosSpec, definition: str | None = None) -> None:
         self.bag.add_topic(topic, type_name, qos, definition=definition)
         self.received[topic] = 0
-        self.node.create_subscription(message_class(type_name), topic,
-                                      functools.partial(self._write, topic, type_name),
-                                      qos_profile(qos), raw=True,
-                                      event_callbacks=count_matches(self.matched, topic))
+        write = functools.partial(self._write, topic, type_name)
+        if topic in self._local:
+            add_local_reader(topic, write)
+            self._local_readers.append((topic, write))
+        else:
+            self.node.create_subscription(message_class(type_name), topic, write, qos_profile(qos),
+                                          raw=True, event_callbacks=count_matches(self.matched, topic))
         if self._announce:
             self.node.get_logger().info(f"recording {topic} [{type_name}]")
+
+    def close(self) -> None:
+        """Stop taking samples from this process's publishers."""
+        for topic, reader in self._local_readers:
+            remove_local_reader(topic, reader)
+        self._local_readers.clear()
 
     def discover(self) -> None:
         """Subscribe to pending topics that have appeared in the graph."""

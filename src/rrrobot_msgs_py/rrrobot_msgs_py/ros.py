@@ -84,6 +84,7 @@ class RawPublisher:
         self._publisher = node.create_publisher(
             msg_type(topic), topic, qos_profile(publisher_spec(topic, may_block=may_block)),
             event_callbacks=PublisherEventCallbacks(matched=self._on_matched))
+        self._local = _LOCAL_READERS.setdefault(self._publisher.topic_name, [])
         self.failures = 0
         self.blocked = 0
         """Refusals of a full history that a retry got past (lockstep waited for a reader)."""
@@ -105,6 +106,8 @@ class RawPublisher:
         while True:
             try:
                 self._publisher.publish(data)
+                for reader in self._local:
+                    reader(data)
                 return True
             except RCLError as exc:
                 if deadline is None:
@@ -127,6 +130,25 @@ class RawPublisher:
         """Wait up to ``timeout`` s until every reliable reader has acknowledged what was
         published; True if they have (at once when there are none)."""
         return self._publisher.wait_for_all_acked(Duration(nanoseconds=round(timeout * 1e9)))
+
+
+_LOCAL_READERS: dict[str, list[Callable[[bytes], None]]] = {}
+"""Readers of each topic (resolved name) in this process that take what its RawPublishers
+publish straight from them, as rclcpp's intra-process communication hands a message to the
+subscriptions of its own process without DDS: the composed launcher's monitor and recorder.
+They see every sample, in publish order, at the cost of a call."""
+
+
+def add_local_reader(topic: str, reader: Callable[[bytes], None]) -> None:
+    """Hand ``reader`` every sample this process's RawPublishers publish on ``topic``
+    (resolved), those created later included."""
+    _LOCAL_READERS.setdefault(topic, []).append(reader)
+
+
+def remove_local_reader(topic: str, reader: Callable[[bytes], None]) -> None:
+    readers = _LOCAL_READERS.get(topic, [])
+    if reader in readers:
+        readers.remove(reader)
 
 
 def message_class(type_name: str) -> type:
