@@ -92,11 +92,16 @@ def test_play_refuses_bad_files(ros_env: dict[str, str], tmp_path: Path) -> None
     assert out.returncode == 2 and "/nope not in" in out.stderr
 
 
-@pytest.mark.parametrize("split", [[], ["--max-bag-duration", "0.5"]])
-def test_launch_record_loses_nothing(ros_env: dict[str, str], tmp_path: Path, split: list[str]) -> None:
-    out = subprocess.run([*CLI, "launch", "--gait", "gait2", "--duration", "2", "--record", "run.mcap", "-q",
-                          *split], cwd=tmp_path, env=ros_env, capture_output=True, text=True, timeout=300,
-                         check=False)
+@pytest.mark.parametrize(("split", "mode"), [([], []), (["--max-bag-duration", "0.5"], []),
+                                             ([], ["--processes"])],
+                         ids=["composed", "composed-split", "processes"])
+def test_launch_record_loses_nothing(ros_env: dict[str, str], tmp_path: Path, split: list[str],
+                                     mode: list[str]) -> None:
+    """Composed, the recorder takes the streams from the nodes' publishers; with --processes,
+    over DDS from four other processes."""
+    out = subprocess.run([*CLI, "launch", *mode, "--gait", "gait2", "--duration", "2", "--record", "run.mcap",
+                          "-q", *split], cwd=tmp_path, env=ros_env, capture_output=True, text=True,
+                         timeout=300, check=False)
     assert out.returncode == 0, out.stdout + out.stderr
     reader = BagReader(tmp_path / ("run" if split else "run.mcap"))
     assert not reader.info.truncated and len(reader.info.files) == (5 if split else 1)

@@ -33,7 +33,7 @@ import yaml
 from rrrobot_bags import BagWriter
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult
-from rrrobot_bringup.recorder import FLUSH_PERIOD, drain
+from rrrobot_bringup.recorder import DRAIN_QUIET, FLUSH_PERIOD, drain
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.cdr import CdrError
 from rrrobot_msgs_py.conversions import legs_of
@@ -403,7 +403,7 @@ def launch(
                         # A recorder behind the stack (a loaded machine) still has the tail of
                         # the run in its queues: take it before the writers go away.
                         _wait_for_tail(executor, monitor.recorder, end_ns, namespace)
-                        drain(executor, monitor.recorder)
+                        drain(executor, monitor.recorder, host.drain_quiet)
                     break
                 now = time.monotonic()
                 if now - last_poll < POLL_PERIOD:
@@ -468,6 +468,8 @@ class NodeHost:
 
     drain_time = 0.5
     """Seconds of listening after time stopped, for messages still on their way."""
+    drain_quiet = DRAIN_QUIET
+    """Seconds without a new sample before a recording ends."""
     match_settle = 0.3
     """Seconds between seeing every endpoint in the graph and starting time: matching the
     endpoints of a discovered pair takes a little longer than discovering them."""
@@ -524,6 +526,7 @@ class ComposedHost(ProcessHost):
 
     drain_time = 0.05
     """Composed, nothing is on its way once the executor has nothing left to run."""
+    drain_quiet = 0.05
     match_settle = 0.0
     """One participant holds every endpoint: its graph and its matches cannot disagree."""
 

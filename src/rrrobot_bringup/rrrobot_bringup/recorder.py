@@ -197,17 +197,17 @@ DRAIN_QUIET = 0.3
 DRAIN_LIMIT = 30.0
 
 
-def drain(executor: Any, recorder: Recorder) -> None:
+def drain(executor: Any, recorder: Recorder, quiet: float = DRAIN_QUIET) -> None:
     """Take what DDS already delivered: a stop must not drop samples waiting in the queues.
 
-    Spins until nothing new arrived for ``DRAIN_QUIET`` s (at most ``DRAIN_LIMIT`` s).
+    Spins until nothing new arrived for ``quiet`` s (at most ``DRAIN_LIMIT`` s).
     """
     import time
 
     deadline = time.monotonic() + DRAIN_LIMIT
     quiet_since = time.monotonic()
     seen = sum(recorder.received.values())
-    while time.monotonic() < deadline and time.monotonic() - quiet_since < DRAIN_QUIET:
+    while time.monotonic() < deadline and time.monotonic() - quiet_since < quiet:
         executor.spin_once(timeout_sec=0.05)
         now_seen = sum(recorder.received.values())
         if now_seen != seen:
