@@ -493,5 +493,23 @@ def _is_user_error(exc: Exception) -> bool:
                       | LaunchError | ViewError | OSError)
 
 
+def run() -> None:
+    """The ``rrrobot`` executable: :func:`main`, then exit with its status.
+
+    After ``rrrobot launch`` the process ends without the interpreter's teardown: by then the
+    bag and every log are closed and rclpy is shut down, and what is left is Fast DDS's
+    participant factory, whose destructor sleeps 100 ms at exit (a tenth of the bring-up
+    budget, paid after the work is done).
+    """
+    status = main()
+    if sys.argv[1:2] == ["launch"]:
+        import os
+
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
