@@ -210,15 +210,23 @@ class Monitor:
                  local: bool = False) -> None:
         """``local``: the nodes run in this process; the streams of LOCAL_TOPICS are taken
         straight from their publishers (:func:`rrrobot_msgs_py.ros.add_local_reader`)."""
+        from rclpy.clock import Clock, ClockType
         from rclpy.node import Node
+        from rclpy.task import Future
 
         from rrrobot_bringup.recorder import STACK_TOPICS, Recorder, count_matches
         from rrrobot_msgs_py.ros import add_local_reader, msg_type, topic_qos
 
+        self.end_ns = end_ns
+        self.reached_end = False
+        """True once a state stamped ``end_ns`` or later arrived."""
+        self.wake = Future()
+        """What the launcher's spin waits for: done every POLL_PERIOD and at the end."""
         self.data = Collected(step_ns=config.step_ns,
                               limit=SAMPLE_LIMIT if end_ns is not None else OPEN_ENDED_SAMPLE_LIMIT)
         # Wall time: the monitor reads sim time from the stamps (see Recorder.sim_now_ns).
         self.node = Node("rrrobot_launch_monitor", namespace=namespace or None)
+        self.node.create_timer(POLL_PERIOD, self.wake_up, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._handlers = {
             names.resolve(names.GROUND_TRUTH, namespace): self._on_truth,
             names.resolve(names.JOINT_STATES, namespace): self._on_state,
@@ -256,6 +264,10 @@ class Monitor:
                 add_local_reader(resolved, reader)
                 self._local.append((resolved, reader))
 
+    def wake_up(self) -> None:
+        if not self.wake.done():
+            self.wake.set_result(True)
+
     def close(self) -> None:
         """Stop taking samples from this process's publishers."""
         from rrrobot_msgs_py.ros import remove_local_reader
@@ -289,6 +301,9 @@ class Monitor:
         if data.first_state_time is None:
             data.first_state_time = time.time()
         data.latest_ns = max(data.latest_ns, msg.stamp_ns)
+        if self.end_ns is not None and data.latest_ns >= self.end_ns:
+            self.reached_end = True
+            self.wake_up()
 
     def _on_reference(self, raw: bytes) -> None:
         msg = JointStateMsg.decode(raw)
@@ -359,6 +374,7 @@ def launch(
     """
     import rclpy
     from rclpy.signals import SignalHandlerOptions
+    from rclpy.task import Future
 
     from rrrobot_msgs_py.ros import StopRequest
 
@@ -392,10 +408,14 @@ def launch(
             _start_when_connected(monitor, executor, namespace, host, stop,
                                   ground_truth=config.simulator["model"] == "rolling",
                                   second_odometry=second_odometry)
-            last_flush = last_poll = time.monotonic()
+            last_flush = time.monotonic()
             while not stop.requested:
-                executor.spin_once(timeout_sec=0.05)
-                if end_ns is not None and monitor.data.latest_ns >= end_ns:
+                # The executor runs callbacks in its own loop (the EventsExecutor's is C++)
+                # until the monitor's timer or the end of the run wakes the checks below. (A
+                # busy EventsExecutor does not honour a spin's timeout: the timer does.)
+                monitor.wake = Future()
+                executor.spin_until_future_complete(monitor.wake, timeout_sec=POLL_PERIOD)
+                if end_ns is not None and monitor.reached_end:
                     # Stop time, then let the last answers and statistics arrive.
                     set_paused(monitor.node, executor, namespace, True, stop)
                     _spin_for(executor, host.drain_time)
@@ -406,9 +426,6 @@ def launch(
                         drain(executor, monitor.recorder, host.drain_quiet)
                     break
                 now = time.monotonic()
-                if now - last_poll < POLL_PERIOD:
-                    continue  # a spin runs one callback: the checks below go at their own pace
-                last_poll = now
                 if bag is not None and now - last_flush >= FLUSH_PERIOD:
                     bag.flush()  # after a SIGKILL every complete chunk is on disk
                     last_flush = now
