@@ -66,5 +66,5 @@ def test_tip_over_stops_the_stack_saying_which_and_when(ros_env: dict[str, str],
                   "-p", "initial_pitch:=[0.5]", "-q", "--log-dir", "logs")
     assert out.returncode == 1
     assert "tip-over at t = 1.900 s" in out.stdout
-    log = (tmp_path / "logs" / "simulator.log").read_text()
+    log = (tmp_path / "logs" / "nodes.log").read_text()  # the composed nodes' log
     assert "tip-over at t = 1.900 s" in log and "Traceback" not in log

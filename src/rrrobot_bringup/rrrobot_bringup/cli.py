@@ -371,7 +371,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="run each node as its own process (as ros2 run starts it) instead of "
                           "composing them in this one")
     lau.add_argument("--namespace", default="", help="namespace of every node and topic")
-    lau.add_argument("--log-dir", help="keep each node's output in DIR/NODE.log")
+    lau.add_argument("--log-dir", help="keep the nodes' log in DIR/nodes.log (with --processes, "
+                                       "each node's output in DIR/NODE.log)")
     lau.add_argument("--record", metavar="MCAP", help="record every topic of the stack to this bag")
     _add_bag_options(lau)
     lau.add_argument("--plot", metavar="PNG", help="also write a plot of the run")

@@ -457,7 +457,9 @@ def launch(
             exit_codes = host.stop()
             executor.shutdown()
             monitor.node.destroy_node()
-            rclpy.try_shutdown()
+            rclpy.try_shutdown()  # which closes rcl's log file
+            if not processes:
+                name_log_file(logs)
     return LaunchOutcome(monitor.data.result(config, end_ns), reason, exit_codes, monitor.data.loop,
                          monitor.data.warnings, monitor.data.first_state_time)
 
@@ -467,10 +469,20 @@ class NodeStartError(RuntimeError):
 
 
 def composed_logging(logs: Path) -> list[str]:
-    """rcl's global arguments for composed nodes: their log lines go to a file in ``logs``
-    (as each process's output does with ``processes``), not to the launcher's terminal."""
+    """rcl's global arguments for composed nodes: their log lines go to ``logs/nodes.log``
+    (as each process's output goes to ``logs/NODE.log`` with ``processes``), not to the
+    launcher's terminal."""
     os.environ["ROS_LOG_DIR"] = str(logs)  # read once, by rclpy.init
     return ["rrrobot", "--ros-args", "--disable-stdout-logs"]
+
+
+COMPOSED_LOG = "nodes.log"
+
+
+def name_log_file(logs: Path) -> None:
+    """rcl names its log file after the executable and the process id: call it COMPOSED_LOG."""
+    for path in logs.glob(f"*_{os.getpid()}_*.log"):
+        path.replace(logs / COMPOSED_LOG)
 
 
 def launcher_executor(*, composed: bool) -> Any:
