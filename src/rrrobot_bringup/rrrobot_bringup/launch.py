@@ -502,6 +502,8 @@ class NodeHost:
     match_settle = 0.3
     """Seconds between seeing every endpoint in the graph and starting time: matching the
     endpoints of a discovered pair takes a little longer than discovering them."""
+    clock_readers = 3
+    """/clock subscriptions of the stack's nodes: the controller, the odometry, the markers."""
 
     def start(self, name: str, node: NodeLaunch) -> None:
         raise NotImplementedError
@@ -558,11 +560,15 @@ class ComposedHost(ProcessHost):
     drain_quiet = 0.05
     match_settle = 0.0
     """One participant holds every endpoint: its graph and its matches cannot disagree."""
+    clock_readers = 1
+    """One for every composed node (:meth:`share_sim_time`)."""
 
     def __init__(self, executor: Any, logs: Path) -> None:
         super().__init__(logs)
         self.executor = executor
         self.nodes: dict[str, Any] = {}
+        self.time_source: Any = None
+        """The first node's /clock subscription, which sets every composed node's sim time."""
 
     def start(self, name: str, node: NodeLaunch) -> None:
         options: dict[str, Any] = {"match_stable": 0.0} if node.kind == "simulator" else {}
@@ -570,8 +576,22 @@ class ComposedHost(ProcessHost):
             instance = node_class(node.kind)(list(node.ros_args), **options)
         except SystemExit as exc:  # a node refusing its parameters says why in one line
             raise NodeStartError(f"{name}: {exc.code}") from None
+        self.share_sim_time(instance)
         self.nodes[name] = instance
         self.executor.add_node(instance)
+
+    def share_sim_time(self, node: Any) -> None:
+        """One /clock subscription sets the clocks of every composed node on sim time (the
+        stack fixes use_sim_time, so none turns it off): each further one would cost a DDS
+        delivery and a callback per step. rclpy gives each node a TimeSource of its own and
+        no public handle on it."""
+        if not node.get_parameter("use_sim_time").value:
+            return
+        if self.time_source is None:
+            self.time_source = node._time_source
+            return
+        node._time_source.detach_node()  # drops its /clock subscription
+        self.time_source.attach_clock(node.get_clock())
 
     def failure(self) -> str | None:
         for name, node in self.nodes.items():
@@ -611,7 +631,7 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, host:
     # the marker node, which reads joint_states, odom and ground_truth too: its markers are
     # recorded from t = 0), plus each of the monitor's over DDS.
     needed_subscribers = {r(names.JOINT_STATES): 2, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
-                          names.CLOCK: 3, r(names.GAIT_REFERENCE): 0, r(names.ODOM): 1}
+                          names.CLOCK: host.clock_readers, r(names.GAIT_REFERENCE): 0, r(names.ODOM): 1}
     needed_publishers = {r(names.JOINT_STATES): 1, r(names.IMU): 1, r(names.JOINT_COMMANDS): 1,
                          r(names.GAIT_REFERENCE): 1, r(names.ODOM): 1, names.CLOCK: 1,
                          r(names.ROBOT_MARKERS): 1}
@@ -620,7 +640,7 @@ def _start_when_connected(monitor: Monitor, executor: Any, namespace: str, host:
         needed_publishers[r(names.GROUND_TRUTH)] = 1
     if second_odometry is not None:  # its imu and clock subscriptions, its odom
         needed_subscribers[r(names.IMU)] += 1
-        needed_subscribers[names.CLOCK] += 1
+        needed_subscribers[names.CLOCK] += host.clock_readers - 1
         needed_publishers[r(names.SECOND_ODOM[second_odometry])] = 1
     for topic in monitor.dds_topics:
         if topic in needed_publishers:
