@@ -48,22 +48,30 @@ def record_cost(sim_seconds: float, runs: int, out_dir: Path) -> None:
     """Launches with and without the recorder, alternately; medians and the cost."""
     shell: dict[bool, list[float]] = {False: [], True: []}
     loop: dict[bool, list[float]] = {False: [], True: []}
+    cpu: dict[bool, list[float]] = {False: [], True: []}
+    """CPU seconds per run: on a shared machine, steadier than the wall clock."""
     for _ in range(runs):
         for recording in (False, True):
             command = [sys.executable, "-m", "rrrobot_bringup.cli", "launch", "--gait", "gait3", "--duration",
                        f"{sim_seconds:g}", "-q"]
             if recording:
                 command += ["--record", str(out_dir / "cost.mcap")]
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
             start = time.perf_counter()
             out = subprocess.run(command, env=dict(os.environ), capture_output=True, text=True, check=True)
             shell[recording].append(sim_seconds / (time.perf_counter() - start))
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu[recording].append(after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
             loop[recording].append(loop_rtf(out.stdout))
             print(f"  {'--record' if recording else 'plain   '}: {shell[recording][-1]:.2f}x from the shell, "
-                  f"lockstep loop {loop[recording][-1]:.2f}x", flush=True)
+                  f"lockstep loop {loop[recording][-1]:.2f}x, {cpu[recording][-1]:.2f} s of CPU", flush=True)
     for name, figures in (("from the shell", shell), ("lockstep loop", loop)):
         plain, recorded = statistics.median(figures[False]), statistics.median(figures[True])
         print(f"record cost, {name} (median of {runs}): {plain:.2f}x without, {recorded:.2f}x with "
               f"--record: {1 - recorded / plain:.0%} slower (target <= 10 %)", flush=True)
+    plain, recorded = statistics.median(cpu[False]), statistics.median(cpu[True])
+    print(f"record cost, CPU (median of {runs}): {plain:.2f} s without, {recorded:.2f} s with --record: "
+          f"{recorded / plain - 1:.0%} more", flush=True)
 
 
 def main() -> None:

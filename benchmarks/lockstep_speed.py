@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -128,11 +129,17 @@ def summary_values(text: str) -> dict[str, float]:
 
 
 def run_launch(args: list[str]) -> tuple[float, dict[str, float]]:
-    """(wall seconds from the shell, summary values) of one ``rrrobot launch``."""
+    """(wall seconds from the shell, summary values and ``cpu_s``) of one ``rrrobot launch``,
+    run as the user runs it (the ``rrrobot`` executable)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    out = subprocess.run([sys.executable, "-m", "rrrobot_bringup.cli", "launch", "-q", *args],
+    out = subprocess.run([str(Path(sys.executable).parent / "rrrobot"), "launch", "-q", *args],
                          capture_output=True, text=True, env=dict(os.environ), check=True, timeout=900)
-    return time.perf_counter() - start, summary_values(out.stdout)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    values = summary_values(out.stdout)
+    values["cpu_s"] = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return wall, values
 
 
 def launches(label: str, args: list[str], sim_seconds: float, runs: int,
@@ -145,7 +152,8 @@ def launches(label: str, args: list[str], sim_seconds: float, runs: int,
         loop.append(values["real_time_factor"])
         bring_up.append(values.get("bring_up_s", float("nan")))
         print(f"  {label}: {wall:.2f} s from the shell = {overall[-1]:.2f}x real time; bring-up "
-              f"{bring_up[-1]:.2f} s; lockstep loop {loop[-1]:.2f}x", flush=True)
+              f"{bring_up[-1]:.2f} s; lockstep loop {loop[-1]:.2f}x; {values['cpu_s']:.2f} s of CPU "
+              f"(all processes)", flush=True)
     median_loop = statistics.median(loop)
     shares = ", ".join(f"{median_loop / bound:.0%} of the {name} bound" for name, bound in bounds.items())
     print(f"{label} (median of {runs}): {statistics.median(overall):.2f}x real time including bring-up, "
