@@ -365,9 +365,10 @@ def make_executor(default: str = "single") -> Executor:
     Each node's own process spins the SingleThreadedExecutor: with the EventsExecutor, on a
     loaded machine (load average 8-16 on 2 cores), a node process was seen to stop receiving
     one of its subscriptions mid-run, silently, and a recording then missed samples. The
-    composed stack (``rrrobot launch``) spins the EventsExecutor: it costs a third of the
-    Python time per message, and there every sample's delivery is checked (the lockstep loop
-    answers each state; the recording's streams are counted at the end).
+    composed stack (``rrrobot launch``) spins the EventsExecutor, a sixth of the time per
+    callback: there the recorder takes the per-step streams from the publishers themselves
+    (:func:`add_local_reader`), not through a subscription, and lockstep sends an unanswered
+    state again.
     """
     if os.environ.get("RRROBOT_EXECUTOR", default) == "events":
         try:
