@@ -16,17 +16,25 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import re
 import sys
 
 import sympy as sp
 
-from rrrobot_sim.derive.fixed_base import equations
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
-OUTPUT = (
-    pathlib.Path(__file__).resolve().parents[1]
-    / "src/rrrobot_sim/rrrobot_sim/_generated_dynamics.py"
+from dynamics_emitter import (  # noqa: E402
+    NUMBA_DECORATOR,
+    Integrand,
+    numba_header,
+    parameter_lines,
+    straight_line,
 )
+from dynamics_emitter import emit_rk4 as emit_rk4_loop  # noqa: E402
+
+from rrrobot_sim.derive.fixed_base import equations  # noqa: E402
+
+PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "src/rrrobot_sim/rrrobot_sim"
+OUTPUTS = {"python": PACKAGE / "_generated_dynamics.py", "numba": PACKAGE / "_generated_dynamics_numba.py"}
 
 SOLVE = {
     # Schur complement on the body block; the leg block of M is leg_inertia * I (checked by
@@ -54,16 +62,6 @@ SOLVE = {
 }
 
 PARAMETERS = "body_mass, leg_mass, leg_length, hip_offset"
-SQUARE = re.compile(r"\b([A-Za-z_][A-Za-z_0-9]*)\*\*2\b")
-
-
-def straight_line(outputs: list[sp.Expr], names: list[str], indent: str, prefix: str = "x") -> list[str]:
-    """Assignments computing ``outputs`` into ``names`` after common-subexpression elimination."""
-    replacements, reduced = sp.cse(outputs, symbols=sp.numbered_symbols(prefix), optimizations="basic")
-    lines = [f"{indent}{symbol} = {sp.pycode(expression)}" for symbol, expression in replacements]
-    lines += [f"{indent}{name} = {sp.pycode(out)}" for name, out in zip(names, reduced, strict=True)]
-    # x**2 -> x*x: float multiplication is several times cheaper than pow in CPython.
-    return [SQUARE.sub(r"\1*\1", line.replace("math.", "")) for line in lines]
 
 
 def hoist_parameters(
@@ -131,6 +129,37 @@ def bias_from_partials(
     return definitions, bias
 
 
+def acceleration_parts(model: str, with_roll: bool) -> dict[str, object]:
+    """The pieces of one model's acceleration: hoisted constants, trig, straight-line body."""
+    q, qd, mass, _ = equations(with_roll)
+    n = len(q)
+    mass_entries = [mass[i, j] for i in range(n) for j in range(n)]
+    needed = [0, 1, 2, 3, 5, 6, 7] if with_roll else [0, 1, 2]
+    partials, fast_bias = bias_from_partials(mass, q, qd)
+    fast_outputs, constants, trig = hoist_parameters(
+        [mass_entries[k] for k in needed] + [e for _, e in partials], q, qd)
+    fast_names = [f"m{k}" for k in needed] + [str(sym) for sym, _ in partials]
+    return {"q": q, "qd": qd, "constants": constants, "trig": trig, "outputs": fast_outputs,
+            "names": fast_names, "bias": fast_bias}
+
+
+def constant_lines(constants: list[tuple[sp.Symbol, sp.Expr]]) -> list[str]:
+    """The hoisted parameter constants, computed once per model (pow is fine off the hot path)."""
+    return [f"    {s} = {sp.pycode(e)}" for s, e in constants]
+
+
+def acceleration_body(model: str, parts: dict[str, object], indent: str, trig_prefix: str) -> list[str]:
+    trig = parts["trig"]
+    assert isinstance(trig, list)
+    n = len(parts["q"])  # type: ignore[arg-type]
+    return [
+        *(f"{indent}{s} = {sp.pycode(e).replace('math.', trig_prefix)}" for s, e in trig),
+        *straight_line(parts["outputs"], parts["names"], indent),  # type: ignore[arg-type]
+        *straight_line(parts["bias"], [f"h{k}" for k in range(n)], indent, prefix="y"),  # type: ignore[arg-type]
+        *(indent[4:] + line for line in SOLVE[model].splitlines()),
+    ]
+
+
 def emit_model(model: str, with_roll: bool) -> str:
     q, qd, mass, bias = equations(with_roll)
     n = len(q)
@@ -139,11 +168,9 @@ def emit_model(model: str, with_roll: bool) -> str:
     h_names = [f"h{k}" for k in range(n)]
     state = ", ".join(str(s) for s in q + qd)
     damping = "roll_damping, yaw_damping" if with_roll else "yaw_damping"
-    needed = [0, 1, 2, 3, 5, 6, 7] if with_roll else [0, 1, 2]
-    partials, fast_bias = bias_from_partials(mass, q, qd)
-    fast_outputs, constants, trig = hoist_parameters(
-        [mass_entries[k] for k in needed] + [e for _, e in partials], q, qd)
-    fast_names = [m_names[k] for k in needed] + [str(sym) for sym, _ in partials]
+    parts = acceleration_parts(model, with_roll)
+    constants = parts["constants"]
+    assert isinstance(constants, list)
     out = [
         f"def {model}_mass_matrix({', '.join(map(str, q))}, {PARAMETERS}):",
         f'    """Mass matrix M(q) of the {model} model, row-major {n}x{n}, kg m^2."""',
@@ -160,125 +187,112 @@ def emit_model(model: str, with_roll: bool) -> str:
         f"def {model}_acceleration_function({PARAMETERS}, {damping}):",
         f'    """q_ddot(q, q_dot, tau1, tau2) of the {model} model for fixed parameters."""',
         "    inv_d = 1.0 / (leg_mass * leg_length**2)",
-        *(f"    {s} = {sp.pycode(e)}" for s, e in constants),
+        *constant_lines(constants),
         "    # Closure variables are faster to look up than module globals in the hot path.",
         "    local_sin, local_cos = sin, cos",
         "",
         f"    def acceleration({state}, tau1, tau2):",
-        *(f"        {s} = {sp.pycode(e).replace('math.', 'local_')}" for s, e in trig),
-        *straight_line(fast_outputs, fast_names, "        "),
-        *straight_line(fast_bias, h_names, "        ", prefix="y"),
-        *("    " + line for line in SOLVE[model].splitlines()),
+        *acceleration_body(model, parts, "        ", "local_"),
         "",
         "    return acceleration",
     ]
     return "\n".join(out)
 
 
-def emit_rk4(model: str, names: list[str]) -> str:
-    """Unrolled fixed-step RK4 over scalars: list arithmetic would cost as much as the model."""
+def integrand(names: list[str], call: str) -> Integrand:
+    """RK4 stages of a pinned model: q_dot is the rates, u_dot the model's acceleration."""
     rates = [f"{n}_rate" for n in names]
-    indent = " " * 12
 
-    def call(stage: int, suffix: str) -> str:
+    def derivative(stage: int, suffix: str) -> str:
         args = ", ".join([n + suffix for n in names] + [r + suffix for r in rates])
         results = ", ".join(f"a{stage}_{i}" for i in range(len(names)))
-        return f"{indent}{results} = acceleration({args}, t1, t2)"
+        return f"{results} = {call.format(args=args)}"
 
-    def drive(leg: int, rate: str) -> list[str]:
-        # rrrobot_sim.actuator.LegDrive, inline: the torque-speed band held over the step,
-        # then joint friction. The tests check it against LegDrive's readable methods.
-        t = f"t{leg}"
-        return [
-            f"{indent}upper = torque_limit - slope * {rate}",
-            f"{indent}if upper > torque_limit:",
-            f"{indent}    upper = torque_limit",
-            f"{indent}lower = -torque_limit - slope * {rate}",
-            f"{indent}if lower < -torque_limit:",
-            f"{indent}    lower = -torque_limit",
-            f"{indent}{t} = tau{leg} if tau{leg} > lower else lower",
-            f"{indent}if {t} > upper:",
-            f"{indent}    {t} = upper",
-            f"{indent}delivered{leg} += {t}",
-            f"{indent}if coulomb:",
-            f"{indent}    {t} -= damping * {rate} + coulomb * tanh({rate} / smoothing)",
-            f"{indent}elif damping:",
-            f"{indent}    {t} -= damping * {rate}",
-        ]
+    return Integrand(tuple(names), tuple(rates), derivative,
+                     lambda stage, suffix: [r + suffix for r in rates], (rates[-2], rates[-1]))
 
-    def stage(tag: str, factor: str, rate_suffix: str, accel: int) -> list[str]:
-        lines = [f"{indent}{n}_{tag} = {n} + {factor} * {r}{rate_suffix}"
-                 for n, r in zip(names, rates, strict=True)]
-        lines += [f"{indent}{r}_{tag} = {r} + {factor} * a{accel}_{i}" for i, r in enumerate(rates)]
-        return lines
 
-    out = [
+def emit_rk4(model: str, names: list[str]) -> str:
+    """The Python reference's steps, closing over the model's acceleration function."""
+    steps = emit_rk4_loop("steps", integrand(names, "acceleration({args}, t1, t2)"), numba=False,
+                          indent="    ", state="x", parameters=False)
+    return "\n".join([
         f"def {model}_rk4_function(acceleration):",
-        f'    """steps(x, tau1, tau2, h, count, drive...): ``count`` RK4 steps of the {model} model',
-        "    with the leg commands (tau1, tau2) delivered by the motors' torque-speed band and less",
-        "    joint friction, both re-evaluated at every step; returns the state and the sums of",
-        '    the delivered motor torques."""',
+        f'    """steps(x, tau1, tau2, h, count, drive...) of the {model} model (see the body)."""',
         "",
-        "    def steps(x, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb, smoothing):",
-        f"        {', '.join(names + rates)} = x",
-        "        half = 0.5 * h",
-        "        sixth = h / 6.0",
-        "        slope = torque_limit / max_speed",
-        "        delivered1 = 0.0",
-        "        delivered2 = 0.0",
-        "        for _ in range(count):",
-        *drive(1, rates[-2]),
-        *drive(2, rates[-1]),
-        call(1, ""),
-        *stage("2", "half", "", 1),
-        call(2, "_2"),
-        *stage("3", "half", "_2", 2),
-        call(3, "_3"),
-        *stage("4", "h", "_3", 3),
-        call(4, "_4"),
-        *(f"{indent}{n} += sixth * ({r} + 2.0 * ({r}_2 + {r}_3) + {r}_4)"
-          for n, r in zip(names, rates, strict=True)),
-        *(f"{indent}{r} += sixth * (a1_{i} + 2.0 * (a2_{i} + a3_{i}) + a4_{i})"
-          for i, r in enumerate(rates)),
-        f"        return ({', '.join(names + rates)}), delivered1, delivered2",
+        steps,
         "",
         "    return steps",
-    ]
-    return "\n".join(out)
+    ])
 
 
-def generate() -> str:
+def emit_numba(model: str, with_roll: bool, names: list[str]) -> str:
+    """The compiled twin: the hoisted constants in a ``parameters`` array (computed by the
+    same expressions, so the same bits), the acceleration and the in-place RK4 kernel."""
+    parts = acceleration_parts(model, with_roll)
+    constants = parts["constants"]
+    assert isinstance(constants, list)
+    damping = ["roll_damping", "yaw_damping"] if with_roll else ["yaw_damping"]
+    kernel_names = ["inv_d", *(str(s) for s, _ in constants), *damping]
+    state = ", ".join(str(s) for s in parts["q"] + parts["qd"])  # type: ignore[operator]
+    return "\n".join([
+        f"def {model}_parameters({PARAMETERS}, {', '.join(damping)}):",
+        f'    """The ``parameters`` array of the {model} kernels (plain Python, called once)."""',
+        "    inv_d = 1.0 / (leg_mass * leg_length**2)",
+        *constant_lines(constants),
+        f"    return np.array(({', '.join(kernel_names)}), dtype=np.float64)",
+        "",
+        "",
+        f"{NUMBA_DECORATOR}def {model}_acceleration({state}, tau1, tau2, parameters):",
+        f'    """q_ddot of the {model} model for the ``parameters`` of {model}_parameters."""',
+        *parameter_lines(kernel_names, "    ", numba=True),
+        *acceleration_body(model, parts, "    ", ""),
+        "",
+        "",
+        emit_rk4_loop(f"{model}_rk4_steps",
+                      integrand(names, f"{model}_acceleration({{args}}, t1, t2, parameters)"), numba=True),
+    ])
+
+
+MODELS = (("yaw", False, ["yaw", "phi1", "phi2"]), ("roll_yaw", True, ["roll", "yaw", "phi1", "phi2"]))
+
+
+def generate() -> dict[str, str]:
     header = [
         "# Generated by tools/generate_dynamics.py from the point-mass kinetic energy. Do not edit:",
         "# change the generator and regenerate; src/rrrobot_sim/test/test_generated_dynamics.py",
         "# checks they agree.",
         "# ruff: noqa",
         "# mypy: ignore-errors",
-        "from math import cos, sin, tanh",
     ]
-    blocks = []
-    for model, with_roll in (("yaw", False), ("roll_yaw", True)):
-        blocks.append(emit_model(model, with_roll))
-        names = ["roll", "yaw", "phi1", "phi2"] if with_roll else ["yaw", "phi1", "phi2"]
-        blocks.append(emit_rk4(model, names))
-    return "\n".join(header) + "\n\n\n" + "\n\n\n".join(blocks) + "\n"
+    python = [emit_model(m, r) + "\n\n\n" + emit_rk4(m, names) for m, r, names in MODELS]
+    numba = [emit_numba(m, r, names) for m, r, names in MODELS]
+    return {
+        "python": "\n".join([*header, "from math import cos, sin, tanh"]) + "\n\n\n"
+                  + "\n\n\n".join(python) + "\n",
+        "numba": "\n".join([*header, "# The same equations as _generated_dynamics.py, compiled: the hot path.",
+                            "import numpy as np", *numba_header()]) + "\n\n\n"
+                 + "\n\n\n".join(numba) + "\n",
+    }
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="fail if the committed file differs")
-    parser.add_argument("--write", action="store_true", help=f"write {OUTPUT}")
+    parser.add_argument("--check", action="store_true", help="fail if the committed files differ")
+    parser.add_argument("--write", action="store_true", help="write the generated modules")
     args = parser.parse_args()
     code = generate()
     if args.check:
-        if OUTPUT.read_text() != code:
-            print(f"{OUTPUT} is stale: run tools/generate_dynamics.py --write", file=sys.stderr)
-            return 1
-        return 0
+        stale = [str(path) for key, path in OUTPUTS.items()
+                 if not path.exists() or path.read_text() != code[key]]
+        for path in stale:
+            print(f"{path} is stale: run tools/generate_dynamics.py --write", file=sys.stderr)
+        return 1 if stale else 0
     if args.write:
-        OUTPUT.write_text(code)
+        for key, path in OUTPUTS.items():
+            path.write_text(code[key])
     else:
-        sys.stdout.write(code)
+        sys.stdout.write(code["python"])
     return 0
 
 

@@ -21,19 +21,27 @@ from __future__ import annotations
 
 import argparse
 import pathlib
-import re
 import sys
 
 import sympy as sp
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src/rrrobot_sim"))
+sys.path.insert(0, str(ROOT / "tools"))
+
+from dynamics_emitter import (  # noqa: E402
+    NUMBA_DECORATOR,
+    Integrand,
+    emit_rk4,
+    numba_header,
+    parameter_lines,
+)
+from dynamics_emitter import straight_line as cse_lines  # noqa: E402
 
 from rrrobot_sim.derive import rolling as d  # noqa: E402
 
 PACKAGE = ROOT / "src/rrrobot_sim/rrrobot_sim"
 OUTPUTS = {"python": PACKAGE / "_generated_rolling.py", "numba": PACKAGE / "_generated_rolling_numba.py"}
-SQUARE = re.compile(r"\b([A-Za-z_][A-Za-z_0-9]*)\*\*2\b")
 PARAMETER_NAMES = [str(s) for s in (*d.PARAMETERS, *d.DAMPING)]
 Q = "x, y, roll, pitch, yaw, phi1, phi2"
 U = "roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate"
@@ -54,18 +62,9 @@ def trig_symbols(expressions: list[sp.Expr]) -> tuple[list[sp.Expr], list[str]]:
 
 
 def straight_line(outputs: list[sp.Expr], names: list[str], indent: str) -> list[str]:
-    """Assignments computing ``outputs`` into ``names`` after common-subexpression elimination."""
+    """Assignments computing ``outputs`` into ``names``: the angles' sin/cos first, then CSE."""
     outputs, trig = trig_symbols(outputs)
-    replacements, reduced = sp.cse(outputs, symbols=sp.numbered_symbols("t"), optimizations="basic")
-    lines = [f"{indent}{line}" for line in trig]
-    lines += [f"{indent}{symbol} = {sp.pycode(expression)}" for symbol, expression in replacements]
-    lines += [f"{indent}{name} = {sp.pycode(out)}" for name, out in zip(names, reduced, strict=True)]
-    # x**2 -> x*x: float multiplication is several times cheaper than pow in CPython.
-    return [SQUARE.sub(r"\1*\1", line.replace("math.", "")) for line in lines]
-
-
-def unpack(indent: str) -> str:
-    return f"{indent}({', '.join(PARAMETER_NAMES)}) = parameters"
+    return [f"{indent}{line}" for line in trig] + cse_lines(outputs, names, indent, prefix="t")
 
 
 SOLVE = """\
@@ -98,7 +97,9 @@ MASS_ENTRIES = [(0, 0), (0, 1), (0, 2), (0, 3), (0, 4), (1, 1), (1, 2), (1, 3), 
 """The entries SOLVE reads: the upper body block and the body-leg coupling (M is symmetric)."""
 
 
-def emit(eq: d.Embedded, decorator: str) -> str:
+def emit(eq: d.Embedded, numba: bool) -> str:
+    decorator = NUMBA_DECORATOR if numba else ""
+    unpack = parameter_lines(PARAMETER_NAMES, "    ", numba)
     kinematics = eq.kinematics
     speeds = sp.Matrix(d.SPEEDS)
     x_rate, y_rate = (kinematics[i, :] * speeds for i in (0, 1))
@@ -110,21 +111,21 @@ def emit(eq: d.Embedded, decorator: str) -> str:
     blocks = [
         f"{decorator}def rolling_mass_matrix({Q}, parameters):",
         '    """M(q), row-major 5x5, in the speeds (roll, pitch, yaw, phi1, phi2) rates."""',
-        unpack("    "),
+        *unpack,
         *straight_line(full_mass, [f"m{k}" for k in range(25)], "    "),
         f"    return ({', '.join(f'm{k}' for k in range(25))})",
         "",
         "",
         f"{decorator}def rolling_forcing({state}, tau1, tau2, parameters):",
         '    """F(q, u, tau): torques, damping, gravity, velocity-product terms; N m."""',
-        unpack("    "),
+        *unpack,
         *straight_line(list(eq.forcing), [f"f{k}" for k in range(5)], "    "),
         "    return (f0, f1, f2, f3, f4)",
         "",
         "",
         f"{decorator}def rolling_derivative({state}, tau1, tau2, parameters):",
         '    """(x_dot, y_dot, u_dot): the rolling constraint and M^-1 F; m/s and rad/s^2."""',
-        unpack("    "),
+        *unpack,
         *straight_line([x_rate[0], y_rate[0], *mass, *eq.forcing],
                        ["x_rate", "y_rate", *mass_names, *(f"f{k}" for k in range(5))], "    "),
         SOLVE,
@@ -136,7 +137,7 @@ def emit(eq: d.Embedded, decorator: str) -> str:
         "    floor's force on the robot in base_link (N, Newton for the whole robot); the",
         '    accelerometer at B in base_link (m/s^2); each leg mass\'s height above the floor (m)."""',
         f"    x_rate, y_rate, {accel} = rolling_derivative({state}, tau1, tau2, parameters)",
-        unpack("    "),
+        *unpack,
         *straight_line([*eq.contact_force_body, *eq.specific_force_body, *eq.leg_heights],
                        ["fx", "fy", "fz", "ax", "ay", "az", "h1", "h2"], "    "),
         f"    return (x_rate, y_rate, {accel}, fx, fy, fz, ax, ay, az, h1, h2)",
@@ -144,90 +145,28 @@ def emit(eq: d.Embedded, decorator: str) -> str:
         "",
         f"{decorator}def rolling_energy({state}, parameters):",
         '    """(kinetic, potential) energy, J; potential is zero with every mass at the floor."""',
-        unpack("    "),
+        *unpack,
         *straight_line([eq.kinetic_energy, eq.potential_energy], ["kinetic", "potential"], "    "),
         "    return (kinetic, potential)",
         "",
         "",
-        emit_rk4(decorator),
+        emit_rk4("rolling_rk4_steps", INTEGRAND, numba=numba),
     ]
     return "\n".join(blocks)
 
 
-def emit_rk4(decorator: str) -> str:
-    """Unrolled fixed-step RK4 over scalars, with q_dot = (x_dot, y_dot, u) and u_dot.
+def _derivative(stage: int, suffix: str) -> str:
+    args = ", ".join(n + suffix for n in (*Q.split(", "), *U.split(", ")))
+    return (f"xd{stage}, yd{stage}, {', '.join(f'a{stage}_{i}' for i in range(5))} = "
+            f"rolling_derivative({args}, t1, t2, parameters)")
 
-    The legs are driven as in the other models (tools/generate_dynamics.py, and
-    rrrobot_sim.actuator.LegDrive): the command within the motor's torque-speed band at the
-    step's starting leg speed, less joint friction, held over the step.
-    """
-    q = Q.split(", ")
-    u = U.split(", ")
-    indent = " " * 8
 
-    def call(stage: int, suffix: str) -> str:
-        args = ", ".join([n + suffix for n in q + u])
-        return (f"{indent}xd{stage}, yd{stage}, {', '.join(f'a{stage}_{i}' for i in range(5))} = "
-                f"rolling_derivative({args}, t1, t2, parameters)")
-
-    def rates(stage: int, suffix: str) -> list[str]:
-        return [f"xd{stage}", f"yd{stage}", *(n + suffix for n in u)]
-
-    def advance(tag: str, factor: str, stage: int, suffix: str) -> list[str]:
-        lines = [f"{indent}{n}_{tag} = {n} + {factor} * {r}"
-                 for n, r in zip(q, rates(stage, suffix), strict=True)]
-        lines += [f"{indent}{r}_{tag} = {r} + {factor} * a{stage}_{i}" for i, r in enumerate(u)]
-        return lines
-
-    def drive(leg: int, rate: str) -> list[str]:
-        t = f"t{leg}"
-        return [
-            f"{indent}upper = torque_limit - slope * {rate}",
-            f"{indent}if upper > torque_limit:",
-            f"{indent}    upper = torque_limit",
-            f"{indent}lower = -torque_limit - slope * {rate}",
-            f"{indent}if lower < -torque_limit:",
-            f"{indent}    lower = -torque_limit",
-            f"{indent}{t} = tau{leg} if tau{leg} > lower else lower",
-            f"{indent}if {t} > upper:",
-            f"{indent}    {t} = upper",
-            f"{indent}delivered{leg} += {t}",
-            f"{indent}if coulomb:",
-            f"{indent}    {t} -= damping * {rate} + coulomb * tanh({rate} / smoothing)",
-            f"{indent}elif damping:",
-            f"{indent}    {t} -= damping * {rate}",
-        ]
-
-    stage_suffix = {1: "", 2: "_2", 3: "_3", 4: "_4"}
-    lines = [
-        f"{decorator}def rolling_rk4_steps(state, tau1, tau2, h, count, torque_limit, max_speed, damping,",
-        "                      coulomb, smoothing, parameters):",
-        '    """``count`` RK4 steps of ``h`` s from ``state`` = (q, u) with the leg commands held;',
-        '    returns the state and the sums of the delivered motor torques."""',
-        f"    {Q}, {U} = state",
-        "    half = 0.5 * h",
-        "    sixth = h / 6.0",
-        "    slope = torque_limit / max_speed",
-        "    delivered1 = 0.0",
-        "    delivered2 = 0.0",
-        "    for _ in range(count):",
-        *drive(1, "phi1_rate"),
-        *drive(2, "phi2_rate"),
-        call(1, ""),
-        *advance("2", "half", 1, ""),
-        call(2, "_2"),
-        *advance("3", "half", 2, "_2"),
-        call(3, "_3"),
-        *advance("4", "h", 3, "_3"),
-        call(4, "_4"),
-    ]
-    for k, n in enumerate(q):
-        r = [rates(s, stage_suffix[s])[k] for s in (1, 2, 3, 4)]
-        lines.append(f"{indent}{n} += sixth * ({r[0]} + 2.0 * ({r[1]} + {r[2]}) + {r[3]})")
-    for i, n in enumerate(u):
-        lines.append(f"{indent}{n} += sixth * (a1_{i} + 2.0 * (a2_{i} + a3_{i}) + a4_{i})")
-    lines.append(f"    return ({Q}, {U}), delivered1, delivered2")
-    return "\n".join(lines)
+INTEGRAND = Integrand(
+    coordinates=tuple(Q.split(", ")), speeds=tuple(U.split(", ")), derivative=_derivative,
+    # q_dot = (x_dot, y_dot, u): the rolling constraint gives x_dot and y_dot.
+    kinematic_rates=lambda stage, suffix: [f"xd{stage}", f"yd{stage}", *(n + suffix for n in U.split(", "))],
+    leg_rates=("phi1_rate", "phi2_rate"))
+"""RK4 stages of the rolling model; its legs are driven as in the other models."""
 
 
 def generate() -> dict[str, str]:
@@ -238,10 +177,10 @@ def generate() -> dict[str, str]:
         "# ruff: noqa",
         "# mypy: ignore-errors",
     ]
-    python = [*header, "from math import cos, sin, tanh", "", "", emit(eq, "")]
-    numba = [*header, "# The same code as _generated_rolling.py, compiled: the simulator's hot path.",
-             "from math import cos, sin, tanh", "", "from numba import njit", "", "",
-             emit(eq, "@njit(cache=True)\n")]
+    python = [*header, "from math import cos, sin, tanh", "", "", emit(eq, numba=False)]
+    numba = [*header, "# The same code as _generated_rolling.py, compiled: the simulator's hot path",
+             "# (the state a float64 array updated in place, the parameters an array).",
+             *numba_header(), "", "", emit(eq, numba=True)]
     return {"python": "\n".join(python) + "\n", "numba": "\n".join(numba) + "\n"}
 
 

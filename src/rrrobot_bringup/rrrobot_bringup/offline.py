@@ -110,92 +110,156 @@ def run_offline(
     progress: Progress | None = None,
     second_odometry: str | None = None,
 ) -> RunResult:
-    """Simulate ``duration`` sim seconds; write every message to ``bag`` if given.
+    """Simulate ``duration`` sim seconds step by step in Python; write every message to
+    ``bag`` if given (the readable reference of :func:`run_compiled`, and the loop for a
+    control that reads the state).
 
     ``second_odometry`` (a method) runs a second odometry beside the first, on
     ``names.SECOND_ODOM[method]``, with the same parameters otherwise.
     """
-    sim_params, odom_params = config.simulator, config.odometry
-    model_name = sim_params["model"]
-    simulation = sim_configure.simulation(sim_params, config.initial_legs())
+    simulation = sim_configure.simulation(config.simulator, config.initial_legs())
     controller = gait_configure.controller(config.gait)
-    odometry = config.make_odometry()
-    imu_sensor = ImuSensor.from_values(sim_params)
-    second = None if second_odometry is None else (
-        names.resolve(names.SECOND_ODOM[second_odometry]),
-        estimator_configure.odometry({**odom_params, "method": second_odometry}))
-    odom_limiter = RateLimiter(odom_params["publish_rate"])
     step_ns = config.step_ns
     steps = round(duration * NANOSECONDS / step_ns)
-    clock_topic, state_topic, imu_topic, command_topic, reference_topic, odom_topic = (
-        names.resolve(t) for t in RECORDED_TOPICS)
-    has_position = simulation.state.position is not None
-    truth_topic = names.resolve(names.GROUND_TRUTH)
-    if bag is not None:
-        for topic in RECORDED_TOPICS + (ROLLING_TOPICS if has_position else ()):
-            bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
-        if second_odometry is not None:
-            topic = names.SECOND_ODOM[second_odometry]
-            bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
-    columns = np.empty((steps + 1, 16))
     state: SimulationState = simulation.state
+    outputs = _Outputs(config, steps + 1, state.position is not None, bag, second_odometry)
     wall_start = time.perf_counter()
     stopped: str | None = None
     report_every = max(1, steps // 100)
     for k in range(steps + 1):
-        t_ns = state.time_ns
-        t = t_ns / NANOSECONDS
-        omega = state.angular_velocity
-        imu = sim_configure.imu_message(imu_sensor, state)
-        sample = estimator_configure.sample(imu)
-        est = odometry.update(sample)
-        second_est = None if second is None else second[1].update(sample)
-        torques, reference = controller.command(t, state.legs, state.leg_rates)
-        position = state.position or (0.0, 0.0, 0.0)
-        columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw,
-                      *reference.position, *torques, *_planar(est), state.pitch, position[0], position[1])
-        if bag is not None:
-            bag.write(clock_topic, t_ns, ClockMsg(t_ns).encode())
-            bag.write(state_topic, t_ns, conversions.joint_state(
-                t_ns, model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
-                state.roll_rate, state.yaw_rate, state.pitch, state.pitch_rate).encode())
-            bag.write(imu_topic, t_ns, imu.encode())
-            if state.position is not None and state.linear_velocity is not None:
-                bag.write(truth_topic, t_ns, conversions.ground_truth(
-                    t_ns, state.position, state.roll, state.pitch, state.yaw, state.linear_velocity,
-                    omega).encode())
-            if odom_limiter.accept(t_ns):
-                bag.write(odom_topic, t_ns, estimator_configure.message(
-                    t_ns, est, imu.angular_velocity, odom_params["odom_frame"],
-                    odom_params["base_frame"]).encode())
-                if second is not None and second_est is not None:
-                    bag.write(second[0], t_ns, estimator_configure.message(
-                        t_ns, second_est, imu.angular_velocity, odom_params["odom_frame"],
-                        odom_params["base_frame"]).encode())
-            bag.write(command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
-            bag.write(reference_topic, t_ns, conversions.leg_reference(
-                t_ns, reference.position, reference.velocity).encode())
+        torques, reference = controller.command(state.time_ns / NANOSECONDS, state.legs, state.leg_rates)
+        outputs.sample(k, state, torques, reference.position, reference.velocity)
         if k == steps:
             break
         try:
             state = simulation.advance(torques, step_ns)
         except AssumptionError as exc:  # the model no longer holds: the run ends here
             stopped = str(exc)
-            columns = columns[:k + 1]
             break
         if progress is not None and k % report_every == 0:
             progress(state.time, steps * step_ns / NANOSECONDS)
-    wall = time.perf_counter() - wall_start
     watch = simulation.contact_watch
-    return RunResult(
-        config=config, time=columns[:, 0], legs=columns[:, 1:3], leg_rates=columns[:, 3:5],
-        roll=columns[:, 5], yaw=columns[:, 6], reference=columns[:, 7:9], torque=columns[:, 9:11],
-        odom=columns[:, 11:13], wall_seconds=wall,
-        pitch=columns[:, 13] if has_position else None,
-        position=columns[:, 14:16] if has_position else None,
-        peak_friction_ratio=watch.worst_friction_ratio if watch else float("nan"),
-        friction_warnings=watch.friction_warnings if watch else 0, stopped=stopped,
-    )
+    return outputs.result(time.perf_counter() - wall_start, stopped,
+                          watch.worst_friction_ratio if watch else float("nan"),
+                          watch.friction_warnings if watch else 0)
+
+
+def run_compiled(
+    config: RunConfig,
+    duration: float,
+    *,
+    bag: BagWriter | None = None,
+    progress: Progress | None = None,
+    second_odometry: str | None = None,
+) -> RunResult:
+    """:func:`run_offline`'s run with the closed loop in one compiled call
+    (:func:`rrrobot_bringup.closed_loop.simulate`: the gait's reference depends on time
+    only), then the sensors, the odometry and the messages of every sample."""
+    from rrrobot_bringup import closed_loop
+
+    wall_start = time.perf_counter()
+    trajectory = closed_loop.simulate(config, duration)
+    states = closed_loop.states_of(trajectory)
+    outputs = _Outputs(config, len(states), states[0].position is not None, bag, second_odometry)
+    commands = trajectory.commands.tolist()
+    reference = trajectory.reference.tolist()
+    for k, state in enumerate(states):
+        row = reference[k]
+        outputs.sample(k, state, (commands[k][0], commands[k][1]), (row[0], row[1]), (row[2], row[3]))
+    if progress is not None:
+        progress(states[-1].time, duration)
+    ratios = trajectory.friction_ratios
+    worst, warnings = float("nan"), 0
+    if ratios is not None:
+        mu = sim_configure.rolling_parameters(config.simulator).friction_coefficient
+        exceeded = ratios > mu
+        worst = float(ratios.max())
+        warnings = int(np.count_nonzero(exceeded[1:] & ~exceeded[:-1]) + int(exceeded[0]))
+    return outputs.result(time.perf_counter() - wall_start, trajectory.stopped, worst, warnings)
+
+
+class _Outputs:
+    """What every sample publishes (IMU, odometry, the messages into the bag) and the
+    columns of the RunResult, shared by the step-by-step and the compiled runs."""
+
+    def __init__(self, config: RunConfig, samples: int, has_position: bool, bag: BagWriter | None,
+                 second_odometry: str | None) -> None:
+        sim_params, odom_params = config.simulator, config.odometry
+        self.config = config
+        self.model_name = sim_params["model"]
+        self.odom_params = odom_params
+        self.odometry = config.make_odometry()
+        self.imu_sensor = ImuSensor.from_values(sim_params)
+        self.second = None if second_odometry is None else (
+            names.resolve(names.SECOND_ODOM[second_odometry]),
+            estimator_configure.odometry({**odom_params, "method": second_odometry}))
+        self.odom_limiter = RateLimiter(odom_params["publish_rate"])
+        (self.clock_topic, self.state_topic, self.imu_topic, self.command_topic, self.reference_topic,
+         self.odom_topic) = (names.resolve(t) for t in RECORDED_TOPICS)
+        self.truth_topic = names.resolve(names.GROUND_TRUTH)
+        self.has_position = has_position
+        self.bag = bag
+        if bag is not None:
+            for topic in RECORDED_TOPICS + (ROLLING_TOPICS if has_position else ()):
+                bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+            if second_odometry is not None:
+                topic = names.SECOND_ODOM[second_odometry]
+                bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+        self.columns = np.empty((samples, 16))
+        self.filled = 0
+
+    def sample(self, k: int, state: SimulationState, torques: tuple[float, float],
+               reference_position: tuple[float, float], reference_velocity: tuple[float, float]) -> None:
+        t_ns = state.time_ns
+        t = t_ns / NANOSECONDS
+        omega = state.angular_velocity
+        imu = sim_configure.imu_message(self.imu_sensor, state)
+        sample = estimator_configure.sample(imu)
+        est = self.odometry.update(sample)
+        second = self.second
+        second_est = None if second is None else second[1].update(sample)
+        position = state.position or (0.0, 0.0, 0.0)
+        self.columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw, *reference_position,
+                           *torques, *_planar(est), state.pitch, position[0], position[1])
+        self.filled = k + 1
+        bag = self.bag
+        if bag is None:
+            return
+        odom_params = self.odom_params
+        bag.write(self.clock_topic, t_ns, ClockMsg(t_ns).encode())
+        bag.write(self.state_topic, t_ns, conversions.joint_state(
+            t_ns, self.model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
+            state.roll_rate, state.yaw_rate, state.pitch, state.pitch_rate).encode())
+        bag.write(self.imu_topic, t_ns, imu.encode())
+        if state.position is not None and state.linear_velocity is not None:
+            bag.write(self.truth_topic, t_ns, conversions.ground_truth(
+                t_ns, state.position, state.roll, state.pitch, state.yaw, state.linear_velocity,
+                omega).encode())
+        if self.odom_limiter.accept(t_ns):
+            bag.write(self.odom_topic, t_ns, estimator_configure.message(
+                t_ns, est, imu.angular_velocity, odom_params["odom_frame"],
+                odom_params["base_frame"]).encode())
+            if second is not None and second_est is not None:
+                bag.write(second[0], t_ns, estimator_configure.message(
+                    t_ns, second_est, imu.angular_velocity, odom_params["odom_frame"],
+                    odom_params["base_frame"]).encode())
+        bag.write(self.command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
+        bag.write(self.reference_topic, t_ns, conversions.leg_reference(
+            t_ns, reference_position, reference_velocity).encode())
+
+    def result(self, wall: float, stopped: str | None, peak_friction_ratio: float,
+               friction_warnings: int) -> RunResult:
+        columns = self.columns[:self.filled]
+        has_position = self.has_position
+        return RunResult(
+            config=self.config, time=columns[:, 0], legs=columns[:, 1:3], leg_rates=columns[:, 3:5],
+            roll=columns[:, 5], yaw=columns[:, 6], reference=columns[:, 7:9], torque=columns[:, 9:11],
+            odom=columns[:, 11:13], wall_seconds=wall,
+            pitch=columns[:, 13] if has_position else None,
+            position=columns[:, 14:16] if has_position else None,
+            peak_friction_ratio=peak_friction_ratio, friction_warnings=friction_warnings,
+            stopped=stopped,
+        )
 
 
 def _planar(estimate: OdometryState | RollingState) -> tuple[float, float]:

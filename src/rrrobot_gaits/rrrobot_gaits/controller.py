@@ -5,13 +5,18 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 from rrrobot_gaits.gaits import (
     Gait,
     Gait3Settings,
     GaitError,
     LegReference,
+    References,
     TransitionMove,
     make_gait,
+    sampled,
     transition_time,
 )
 from rrrobot_gaits.pd import PDController, PDGains
@@ -139,6 +144,26 @@ class GaitController:
         if s.transition is not None and t < s.begin:
             return s.transition.reference(t - s.transition_begin)
         return s.gait.reference(t - s.begin)
+
+    def references(self, times: NDArray[np.float64]) -> References:
+        """:meth:`reference` at each of ``times`` (rows as :data:`rrrobot_gaits.gaits.References`):
+        the whole run's reference at once, the gait's own array arithmetic where it has it.
+        Once a gait is started the reference depends on time alone, so a run that never
+        selects another gait can be computed ahead (``rrrobot_bringup.closed_loop``)."""
+        if self._schedule is None:
+            raise GaitError("no gait started yet: call command() or select() first")
+        s = self._schedule
+        t = np.asarray(times, dtype=np.float64)
+        rows = np.empty((len(t), 6))
+        holding = t < s.transition_begin
+        rows[holding] = (*s.hold, 0.0, 0.0, 0.0, 0.0)
+        moving = ~holding & (t < s.begin) if s.transition is not None else np.zeros(len(t), bool)
+        if moving.any() and s.transition is not None:
+            rows[moving] = sampled(s.transition.reference, t[moving] - s.transition_begin)
+        running = ~holding & ~moving
+        if running.any():
+            rows[running] = s.gait.references(t[running] - s.begin)
+        return rows
 
     def command(
         self, t: float, position: tuple[float, float], velocity: tuple[float, float]

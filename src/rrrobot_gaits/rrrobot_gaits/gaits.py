@@ -21,6 +21,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from rrrobot_msgs_py.names import GAIT_NAMES
 from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 
@@ -46,11 +49,32 @@ class LegReference:
     acceleration: tuple[float, float] = (0.0, 0.0)
 
 
+References = NDArray[np.float64]
+"""A reference sampled at many times: one row per time, columns (position 1, position 2,
+velocity 1, velocity 2, acceleration 1, acceleration 2) in rad, rad/s, rad/s^2."""
+
+
+def reference_rows(reference: LegReference) -> tuple[float, float, float, float, float, float]:
+    """One :data:`References` row."""
+    return (*reference.position, *reference.velocity, *reference.acceleration)
+
+
+def sampled(reference: Any, times: NDArray[np.float64]) -> References:
+    """``reference(t)`` at each time, one call each: what any gait can do (exact, slower)."""
+    rows = np.empty((len(times), 6))
+    for k, t in enumerate(times.tolist()):
+        rows[k] = reference_rows(reference(t))
+    return rows
+
+
 def _check_cycles(cycles: int) -> int:
     if not isinstance(cycles, int) or cycles < 0:
         raise GaitError(f"cycles must be an integer >= 0 (0 = forever), got {cycles!r}")
     return cycles
 
+
+# Powers are spelled as products here: numpy's array power and CPython's pow can differ in
+# the last bit, and the arrays of Gait.references must equal Gait.reference exactly.
 
 def cubic_move(start: float, end: float, u: float, duration: float) -> tuple[float, float, float]:
     """Cubic rest-to-rest move at normalized time u in [0, 1] lasting ``duration`` s.
@@ -65,9 +89,9 @@ def cubic_move(start: float, end: float, u: float, duration: float) -> tuple[flo
         return (end, 0.0, 0.0)
     delta = end - start
     return (
-        start + delta * (3.0 * u * u - 2.0 * u**3),
+        start + delta * (3.0 * u * u - 2.0 * u * u * u),
         delta * (6.0 * u - 6.0 * u * u) / duration,
-        delta * (6.0 - 12.0 * u) / duration**2,
+        delta * (6.0 - 12.0 * u) / (duration * duration),
     )
 
 
@@ -78,10 +102,21 @@ def quintic_ramp(u: float) -> tuple[float, float, float]:
     if u >= 1.0:
         return (1.0, 0.0, 0.0)
     return (
-        u**3 * (10.0 - 15.0 * u + 6.0 * u * u),
-        30.0 * u * u * (1.0 - u) ** 2,
+        u * u * u * (10.0 - 15.0 * u + 6.0 * u * u),
+        30.0 * u * u * ((1.0 - u) * (1.0 - u)),
         60.0 * u * (1.0 - u) * (1.0 - 2.0 * u),
     )
+
+
+def _quintic_ramps(u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
+                                                      NDArray[np.float64]]:
+    """:func:`quintic_ramp` at each of ``u``, by the same formulas."""
+    inside = (u > 0.0) & (u < 1.0)
+    v = np.where(inside, u, 0.0)
+    value = np.where(inside, v * v * v * (10.0 - 15.0 * v + 6.0 * v * v), np.where(u >= 1.0, 1.0, 0.0))
+    rate = np.where(inside, 30.0 * v * v * ((1.0 - v) * (1.0 - v)), 0.0)
+    acceleration = np.where(inside, 60.0 * v * (1.0 - v) * (1.0 - 2.0 * v), 0.0)
+    return value, rate, acceleration
 
 
 class Gait(ABC):
@@ -106,6 +141,14 @@ class Gait(ABC):
     @abstractmethod
     def reference(self, t: float) -> LegReference:
         """The reference at ``t`` s since the gait started."""
+
+    def references(self, times: NDArray[np.float64]) -> References:
+        """:meth:`reference` at each of ``times`` (s since the gait started), as rows.
+
+        This default calls :meth:`reference` once per time; gaits override it with array
+        arithmetic giving the same values (the compiled closed loop's whole-run reference).
+        """
+        return sampled(self.reference, times)
 
 
 @dataclass(frozen=True)
@@ -238,11 +281,34 @@ class SinusoidGait(Gait):
         r = self.ramp_time
         up, d_up, dd_up = quintic_ramp(t / r)
         if not self.cycles:
-            return (up, d_up / r, dd_up / r**2)
+            return (up, d_up / r, dd_up / (r * r))
         q, dq, ddq = quintic_ramp((t - self.cycles * self.period) / r)
         down, d_down, dd_down = 1.0 - q, -dq, -ddq
         return (up * down, (d_up * down + up * d_down) / r,
-                (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / r**2)
+                (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r))
+
+    def references(self, times: NDArray[np.float64]) -> References:
+        """:meth:`reference` at each time, by the same formulas on arrays."""
+        t = np.asarray(times, dtype=np.float64)
+        r = self.ramp_time
+        up, d_up, dd_up = _quintic_ramps(t / r)
+        if not self.cycles:
+            e, de, dde = up, d_up / r, dd_up / (r * r)
+        else:
+            q, dq, ddq = _quintic_ramps((t - self.cycles * self.period) / r)
+            down, d_down, dd_down = 1.0 - q, -dq, -ddq
+            e = up * down
+            de = (d_up * down + up * d_down) / r
+            dde = (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r)
+        a, w = self.amplitude, self.frequency
+        rows = np.empty((len(t), 6))
+        for leg, (beta, gamma) in enumerate(zip(self.phase, self.offset, strict=True)):
+            s, c = np.sin(w * t + beta), np.cos(w * t + beta)
+            rows[:, leg] = gamma + e * a * s
+            rows[:, 2 + leg] = de * a * s + e * a * w * c
+            rows[:, 4 + leg] = dde * a * s + 2.0 * de * a * w * c - e * a * w * w * s
+        rows[t <= 0.0] = (*self.start_pose, 0.0, 0.0, 0.0, 0.0)
+        return rows
 
     def reference(self, t: float) -> LegReference:
         if t <= 0.0:
@@ -280,6 +346,11 @@ class HoldGait(Gait):
 
     def reference(self, t: float) -> LegReference:
         return LegReference(self.pose)
+
+    def references(self, times: NDArray[np.float64]) -> References:
+        rows = np.zeros((len(times), 6))
+        rows[:, :2] = self.pose
+        return rows
 
 
 @dataclass(frozen=True)

@@ -59,6 +59,15 @@ class PDController:
             reference.position, reference.velocity, reference.acceleration, position, velocity,
             strict=True,
         ):
-            tau = g.kp * (ref - pos) + g.kd * (ref_rate - vel) + g.feedforward_inertia * ref_acc
-            out.append(min(max(tau, -g.torque_limit), g.torque_limit))
+            out.append(pd_torque(g.kp, g.kd, g.feedforward_inertia, g.torque_limit, ref, ref_rate,
+                                 ref_acc, pos, vel))
         return (out[0], out[1])
+
+
+def pd_torque(kp: float, kd: float, feedforward_inertia: float, torque_limit: float, reference: float,
+              reference_rate: float, reference_acceleration: float, position: float, velocity: float) -> float:
+    """One joint's PD torque, N m: a plain function of floats, so that the compiled closed
+    loop (rrrobot_bringup.closed_loop) compiles this very formula."""
+    tau = (kp * (reference - position) + kd * (reference_rate - velocity)
+           + feedforward_inertia * reference_acceleration)
+    return min(max(tau, -torque_limit), torque_limit)

@@ -75,12 +75,12 @@ def yaw_acceleration_function(body_mass, leg_mass, leg_length, hip_offset, yaw_d
 
 
 def yaw_rk4_function(acceleration):
-    """steps(x, tau1, tau2, h, count, drive...): ``count`` RK4 steps of the yaw model
-    with the leg commands (tau1, tau2) delivered by the motors' torque-speed band and less
-    joint friction, both re-evaluated at every step; returns the state and the sums of
-    the delivered motor torques."""
+    """steps(x, tau1, tau2, h, count, drive...) of the yaw model (see the body)."""
 
     def steps(x, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb, smoothing):
+        """``count`` RK4 steps of ``h`` s with the leg commands (tau1, tau2) delivered by
+        the motors' torque-speed band and less joint friction, both re-evaluated at every
+        step; returns the state and the sums of the delivered motor torques."""
         yaw, phi1, phi2, yaw_rate, phi1_rate, phi2_rate = x
         half = 0.5 * h
         sixth = h / 6.0
@@ -381,12 +381,12 @@ def roll_yaw_acceleration_function(body_mass, leg_mass, leg_length, hip_offset, 
 
 
 def roll_yaw_rk4_function(acceleration):
-    """steps(x, tau1, tau2, h, count, drive...): ``count`` RK4 steps of the roll_yaw model
-    with the leg commands (tau1, tau2) delivered by the motors' torque-speed band and less
-    joint friction, both re-evaluated at every step; returns the state and the sums of
-    the delivered motor torques."""
+    """steps(x, tau1, tau2, h, count, drive...) of the roll_yaw model (see the body)."""
 
     def steps(x, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb, smoothing):
+        """``count`` RK4 steps of ``h`` s with the leg commands (tau1, tau2) delivered by
+        the motors' torque-speed band and less joint friction, both re-evaluated at every
+        step; returns the state and the sums of the delivered motor torques."""
         roll, yaw, phi1, phi2, roll_rate, yaw_rate, phi1_rate, phi2_rate = x
         half = 0.5 * h
         sixth = h / 6.0

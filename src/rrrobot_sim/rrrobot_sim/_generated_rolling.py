@@ -754,10 +754,10 @@ def rolling_energy(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, ya
     return (kinetic, potential)
 
 
-def rolling_rk4_steps(state, tau1, tau2, h, count, torque_limit, max_speed, damping,
-                      coulomb, smoothing, parameters):
-    """``count`` RK4 steps of ``h`` s from ``state`` = (q, u) with the leg commands held;
-    returns the state and the sums of the delivered motor torques."""
+def rolling_rk4_steps(state, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb, smoothing, parameters):
+    """``count`` RK4 steps of ``h`` s with the leg commands (tau1, tau2) delivered by
+    the motors' torque-speed band and less joint friction, both re-evaluated at every
+    step; returns the state and the sums of the delivered motor torques."""
     x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate = state
     half = 0.5 * h
     sixth = h / 6.0

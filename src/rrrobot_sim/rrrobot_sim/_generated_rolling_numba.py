@@ -2,7 +2,8 @@
 # change the derivation or the generator and regenerate; test_generated_rolling.py checks.
 # ruff: noqa
 # mypy: ignore-errors
-# The same code as _generated_rolling.py, compiled: the simulator's hot path.
+# The same code as _generated_rolling.py, compiled: the simulator's hot path
+# (the state a float64 array updated in place, the parameters an array).
 from math import cos, sin, tanh
 
 from numba import njit
@@ -11,7 +12,20 @@ from numba import njit
 @njit(cache=True)
 def rolling_mass_matrix(x, y, roll, pitch, yaw, phi1, phi2, parameters):
     """M(q), row-major 5x5, in the speeds (roll, pitch, yaw, phi1, phi2) rates."""
-    (body_mass, leg_mass, leg_length, hip_offset, hull_radius, hull_mass, hull_com_depth, hull_ixx, hull_iyy, hull_izz, gravity, roll_damping, pitch_damping, yaw_damping) = parameters
+    body_mass = parameters[0]
+    leg_mass = parameters[1]
+    leg_length = parameters[2]
+    hip_offset = parameters[3]
+    hull_radius = parameters[4]
+    hull_mass = parameters[5]
+    hull_com_depth = parameters[6]
+    hull_ixx = parameters[7]
+    hull_iyy = parameters[8]
+    hull_izz = parameters[9]
+    gravity = parameters[10]
+    roll_damping = parameters[11]
+    pitch_damping = parameters[12]
+    yaw_damping = parameters[13]
     s_roll = sin(roll)
     c_roll = cos(roll)
     s_pitch = sin(pitch)
@@ -129,7 +143,20 @@ def rolling_mass_matrix(x, y, roll, pitch, yaw, phi1, phi2, parameters):
 @njit(cache=True)
 def rolling_forcing(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate, tau1, tau2, parameters):
     """F(q, u, tau): torques, damping, gravity, velocity-product terms; N m."""
-    (body_mass, leg_mass, leg_length, hip_offset, hull_radius, hull_mass, hull_com_depth, hull_ixx, hull_iyy, hull_izz, gravity, roll_damping, pitch_damping, yaw_damping) = parameters
+    body_mass = parameters[0]
+    leg_mass = parameters[1]
+    leg_length = parameters[2]
+    hip_offset = parameters[3]
+    hull_radius = parameters[4]
+    hull_mass = parameters[5]
+    hull_com_depth = parameters[6]
+    hull_ixx = parameters[7]
+    hull_iyy = parameters[8]
+    hull_izz = parameters[9]
+    gravity = parameters[10]
+    roll_damping = parameters[11]
+    pitch_damping = parameters[12]
+    yaw_damping = parameters[13]
     s_roll = sin(roll)
     c_roll = cos(roll)
     s_pitch = sin(pitch)
@@ -300,7 +327,20 @@ def rolling_forcing(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, y
 @njit(cache=True)
 def rolling_derivative(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate, tau1, tau2, parameters):
     """(x_dot, y_dot, u_dot): the rolling constraint and M^-1 F; m/s and rad/s^2."""
-    (body_mass, leg_mass, leg_length, hip_offset, hull_radius, hull_mass, hull_com_depth, hull_ixx, hull_iyy, hull_izz, gravity, roll_damping, pitch_damping, yaw_damping) = parameters
+    body_mass = parameters[0]
+    leg_mass = parameters[1]
+    leg_length = parameters[2]
+    hip_offset = parameters[3]
+    hull_radius = parameters[4]
+    hull_mass = parameters[5]
+    hull_com_depth = parameters[6]
+    hull_ixx = parameters[7]
+    hull_iyy = parameters[8]
+    hull_izz = parameters[9]
+    gravity = parameters[10]
+    roll_damping = parameters[11]
+    pitch_damping = parameters[12]
+    yaw_damping = parameters[13]
     s_roll = sin(roll)
     c_roll = cos(roll)
     s_pitch = sin(pitch)
@@ -558,7 +598,20 @@ def rolling_observation(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rat
     floor's force on the robot in base_link (N, Newton for the whole robot); the
     accelerometer at B in base_link (m/s^2); each leg mass's height above the floor (m)."""
     x_rate, y_rate, roll_acc, pitch_acc, yaw_acc, phi1_acc, phi2_acc = rolling_derivative(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate, tau1, tau2, parameters)
-    (body_mass, leg_mass, leg_length, hip_offset, hull_radius, hull_mass, hull_com_depth, hull_ixx, hull_iyy, hull_izz, gravity, roll_damping, pitch_damping, yaw_damping) = parameters
+    body_mass = parameters[0]
+    leg_mass = parameters[1]
+    leg_length = parameters[2]
+    hip_offset = parameters[3]
+    hull_radius = parameters[4]
+    hull_mass = parameters[5]
+    hull_com_depth = parameters[6]
+    hull_ixx = parameters[7]
+    hull_iyy = parameters[8]
+    hull_izz = parameters[9]
+    gravity = parameters[10]
+    roll_damping = parameters[11]
+    pitch_damping = parameters[12]
+    yaw_damping = parameters[13]
     s_roll = sin(roll)
     c_roll = cos(roll)
     s_pitch = sin(pitch)
@@ -710,7 +763,20 @@ def rolling_observation(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rat
 @njit(cache=True)
 def rolling_energy(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate, parameters):
     """(kinetic, potential) energy, J; potential is zero with every mass at the floor."""
-    (body_mass, leg_mass, leg_length, hip_offset, hull_radius, hull_mass, hull_com_depth, hull_ixx, hull_iyy, hull_izz, gravity, roll_damping, pitch_damping, yaw_damping) = parameters
+    body_mass = parameters[0]
+    leg_mass = parameters[1]
+    leg_length = parameters[2]
+    hip_offset = parameters[3]
+    hull_radius = parameters[4]
+    hull_mass = parameters[5]
+    hull_com_depth = parameters[6]
+    hull_ixx = parameters[7]
+    hull_iyy = parameters[8]
+    hull_izz = parameters[9]
+    gravity = parameters[10]
+    roll_damping = parameters[11]
+    pitch_damping = parameters[12]
+    yaw_damping = parameters[13]
     s_roll = sin(roll)
     c_roll = cos(roll)
     s_pitch = sin(pitch)
@@ -763,11 +829,22 @@ def rolling_energy(x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, ya
 
 
 @njit(cache=True)
-def rolling_rk4_steps(state, tau1, tau2, h, count, torque_limit, max_speed, damping,
-                      coulomb, smoothing, parameters):
-    """``count`` RK4 steps of ``h`` s from ``state`` = (q, u) with the leg commands held;
-    returns the state and the sums of the delivered motor torques."""
-    x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate = state
+def rolling_rk4_steps(state, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb, smoothing, parameters):
+    """``count`` RK4 steps of ``h`` s with the leg commands (tau1, tau2) delivered by
+    the motors' torque-speed band and less joint friction, both re-evaluated at every
+    step; overwrites ``state`` and returns the sums of the delivered motor torques."""
+    x = state[0]
+    y = state[1]
+    roll = state[2]
+    pitch = state[3]
+    yaw = state[4]
+    phi1 = state[5]
+    phi2 = state[6]
+    roll_rate = state[7]
+    pitch_rate = state[8]
+    yaw_rate = state[9]
+    phi1_rate = state[10]
+    phi2_rate = state[11]
     half = 0.5 * h
     sixth = h / 6.0
     slope = torque_limit / max_speed
@@ -854,4 +931,16 @@ def rolling_rk4_steps(state, tau1, tau2, h, count, torque_limit, max_speed, damp
         yaw_rate += sixth * (a1_2 + 2.0 * (a2_2 + a3_2) + a4_2)
         phi1_rate += sixth * (a1_3 + 2.0 * (a2_3 + a3_3) + a4_3)
         phi2_rate += sixth * (a1_4 + 2.0 * (a2_4 + a3_4) + a4_4)
-    return (x, y, roll, pitch, yaw, phi1, phi2, roll_rate, pitch_rate, yaw_rate, phi1_rate, phi2_rate), delivered1, delivered2
+    state[0] = x
+    state[1] = y
+    state[2] = roll
+    state[3] = pitch
+    state[4] = yaw
+    state[5] = phi1
+    state[6] = phi2
+    state[7] = roll_rate
+    state[8] = pitch_rate
+    state[9] = yaw_rate
+    state[10] = phi1_rate
+    state[11] = phi2_rate
+    return delivered1, delivered2

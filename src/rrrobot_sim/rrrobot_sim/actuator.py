@@ -66,24 +66,40 @@ class LegDrive:
 
     def motor_torque(self, command: float, speed: float) -> float:
         """The torque the motor delivers at ``speed`` (rad/s) for a limited ``command``, N m."""
-        limit = self.torque_limit
-        upper = min(limit, limit * (1.0 - speed / self.max_speed))
-        lower = max(-limit, -limit * (1.0 + speed / self.max_speed))
-        return min(max(command, lower), upper)
+        return motor_torque(command, speed, self.torque_limit, self.max_speed)
 
     def smoothing_speed(self, step: float, inertia: float) -> float:
         """w_s of the smoothed Coulomb friction for explicit steps of ``step`` s on a joint of
-        ``inertia`` kg m^2, rad/s.
-
-        Near rest the smoothed term acts like a damping of coulomb / w_s; held over a step it
-        is stable while that damping times step / inertia stays below 2, so w_s is at least
-        coulomb step / inertia (a gain of 1: friction stops a slow joint within one step, it
-        never reverses it).
-        """
-        return max(COULOMB_SMOOTHING_SPEED, self.coulomb * step / inertia)
+        ``inertia`` kg m^2, rad/s (see :func:`smoothing_speed`)."""
+        return smoothing_speed(self.coulomb, step, inertia)
 
     def friction(self, speed: float, step: float, inertia: float) -> float:
         """Friction torque at ``speed`` (rad/s) held over one step (see
         :meth:`smoothing_speed`), N m."""
-        smoothing = self.smoothing_speed(step, inertia)
-        return -self.damping * speed - self.coulomb * math.tanh(speed / smoothing)
+        return friction(speed, self.damping, self.coulomb, self.smoothing_speed(step, inertia))
+
+
+# The drive's formulas as plain functions of floats: LegDrive's methods and the compiled
+# closed loop (rrrobot_sim.kernels compiles these very functions) share them.
+
+def motor_torque(command: float, speed: float, torque_limit: float, max_speed: float) -> float:
+    """The torque within the torque-speed band at ``speed`` for a limited ``command``, N m."""
+    upper = min(torque_limit, torque_limit * (1.0 - speed / max_speed))
+    lower = max(-torque_limit, -torque_limit * (1.0 + speed / max_speed))
+    return min(max(command, lower), upper)
+
+
+def smoothing_speed(coulomb: float, step: float, inertia: float) -> float:
+    """w_s of the smoothed Coulomb friction for explicit steps of ``step`` s, rad/s.
+
+    Near rest the smoothed term acts like a damping of coulomb / w_s; held over a step it
+    is stable while that damping times step / inertia stays below 2, so w_s is at least
+    coulomb step / inertia (a gain of 1: friction stops a slow joint within one step, it
+    never reverses it).
+    """
+    return max(COULOMB_SMOOTHING_SPEED, coulomb * step / inertia)
+
+
+def friction(speed: float, damping: float, coulomb: float, smoothing: float) -> float:
+    """Viscous plus smoothed Coulomb friction torque at ``speed`` (rad/s), N m."""
+    return -damping * speed - coulomb * math.tanh(speed / smoothing)

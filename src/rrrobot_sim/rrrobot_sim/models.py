@@ -70,7 +70,8 @@ class Model:
         Masses, lengths and damping.
     """
 
-    def __init__(self, name: str, parameters: RobotParameters | None = None) -> None:
+    def __init__(self, name: str, parameters: RobotParameters | None = None, *,
+                 compiled: bool = True) -> None:
         if name not in _SPECS:
             raise ParameterError(f"unknown model {name!r}; valid models: {', '.join(PINNED_MODELS)}")
         self.spec = _SPECS[name]
@@ -88,6 +89,11 @@ class Model:
         """rk4_steps(x, tau1, tau2, h, count, torque_limit, max_speed, damping, coulomb,
         smoothing) -> (x after ``count`` RK4 steps of ``h`` s, delivered torque sums): the legs
         driven through :class:`rrrobot_sim.actuator.LegDrive`'s model."""
+        self.compiled = compiled
+        """Whether :class:`rrrobot_sim.simulation.Simulation` steps with the compiled kernel
+        (``_generated_dynamics_numba``, the same equations) or with :attr:`rk4_steps`."""
+        self.kernel_parameters = _compiled_parameters(name, *self._mass_args, *damping)
+        """The ``parameters`` array of the compiled kernels (rrrobot_sim.kernels)."""
 
     # -- matrix form, for analysis and tests -------------------------------------------------
 
@@ -140,6 +146,14 @@ class Model:
     def legs(self, x: Sequence[float]) -> tuple[float, float]:
         """The two leg entries of a coordinate-ordered vector (angles, rates or accelerations)."""
         return (x[self.body_dof], x[self.body_dof + 1])
+
+
+def _compiled_parameters(name: str, *values: float) -> FloatArray:
+    # The kernels' constants, computed by the reference's own expressions (the same bits).
+    from rrrobot_sim import _generated_dynamics_numba as compiled
+
+    function = compiled.yaw_parameters if name == "yaw" else compiled.roll_yaw_parameters
+    return np.asarray(function(*values), dtype=np.float64)
 
 
 def body_angular_velocity(

@@ -190,8 +190,12 @@ class RollingModel:
             raise ParameterError(f"initial_pitch must lie within +-pi/2 (the rim), got {initial_pitch}")
         self.initial_pitch = initial_pitch
         self._p = self.parameters.generated
+        self.compiled = compiled
+        self.kernel_parameters = np.array(self._p, dtype=np.float64)
+        """The ``parameters`` array of the compiled kernels (rrrobot_sim.kernels)."""
+        self._parameters: tuple[float, ...] | NDArray[np.float64] = (
+            self.kernel_parameters if compiled else self._p)
         kernel = _compiled() if compiled else reference
-        self._rk4: Callable[..., tuple[State, float, float]] = kernel.rolling_rk4_steps
         self._derivative: Callable[..., State] = kernel.rolling_derivative
         self._observation: Callable[..., State] = kernel.rolling_observation
 
@@ -201,11 +205,14 @@ class RollingModel:
         """``count`` RK4 steps of ``h`` s with the leg commands (N m) held, the legs driven as
         in :class:`rrrobot_sim.actuator.LegDrive`: (state, sums of the delivered torques)."""
         # Floats in, always: numba compiles a new specialization for every argument type.
-        x, delivered1, delivered2 = self._rk4(
-            _floats(state), float(tau1), float(tau2), float(h), int(count),
-            float(torque_limit), float(max_speed), float(damping), float(coulomb), float(smoothing),
-            self._p)
-        return tuple(x), float(delivered1), float(delivered2)
+        arguments = (float(tau1), float(tau2), float(h), int(count), float(torque_limit),
+                     float(max_speed), float(damping), float(coulomb), float(smoothing))
+        if not self.compiled:
+            x, delivered1, delivered2 = reference.rolling_rk4_steps(_floats(state), *arguments, self._p)
+            return tuple(x), float(delivered1), float(delivered2)
+        array = np.array(state, dtype=np.float64)
+        delivered1, delivered2 = _compiled().rolling_rk4_steps(array, *arguments, self.kernel_parameters)
+        return tuple(array.tolist()), float(delivered1), float(delivered2)
 
     def integrate(self, state: Sequence[float], tau1: float, tau2: float, h: float, count: int) -> State:
         """The state after ``count`` RK4 steps with the torques applied as given (ideal motors)."""
@@ -213,7 +220,8 @@ class RollingModel:
 
     def derivative(self, state: Sequence[float], tau1: float, tau2: float) -> State:
         """(x_dot, y_dot, u_dot) at ``state``: m/s, then rad/s^2."""
-        return tuple(self._derivative(*(float(v) for v in state), float(tau1), float(tau2), self._p))
+        return tuple(self._derivative(*(float(v) for v in state), float(tau1), float(tau2),
+                                      self._parameters))
 
     def rest_state(self, legs: tuple[float, float], pitch: float | None = None) -> State:
         """At rest at the origin, level in roll and yaw; pitch as given, else ``initial_pitch``,
@@ -252,7 +260,7 @@ class RollingModel:
     def observe(self, state: Sequence[float], tau1: float, tau2: float) -> Observation:
         """Accelerations, contact force, accelerometer and leg heights at ``state`` under the
         applied leg torques (N m), in one call of the generated code."""
-        v = self._observation(*_floats(state), float(tau1), float(tau2), self._p)
+        v = self._observation(*_floats(state), float(tau1), float(tau2), self._parameters)
         return Observation(derivative=tuple(v[:7]), contact_force=(v[7], v[8], v[9]),
                            specific_force=(v[10], v[11], v[12]), leg_heights=(v[13], v[14]))
 
@@ -326,6 +334,32 @@ def rotate_to_body(roll: float, pitch: float, yaw: float, v: Sequence[float]) ->
     return (b[0], cr * b[1] + sr * b[2], -sr * b[1] + cr * b[2])
 
 
+def contact_figures(roll: float, pitch: float, fx: float, fy: float, fz: float) -> tuple[float, float, float]:
+    """(normal, tangential, tilt) of the floor's force (fx, fy, fz) in base_link (N, N, rad):
+    what :class:`ContactWatch` checks (the compiled closed loop compiles this function)."""
+    # up_in_body and tilt, spelled out: a compiled function calls only compiled functions.
+    cp = math.cos(pitch)
+    normal = fx * -math.sin(pitch) + fy * (math.sin(roll) * cp) + fz * (math.cos(roll) * cp)
+    tangential = math.sqrt(max(0.0, fx * fx + fy * fy + fz * fz - normal * normal))
+    return normal, tangential, math.acos(max(-1.0, min(1.0, math.cos(roll) * cp)))
+
+
+def assumption_broken(time: float, normal: float, angle: float, clearance1: float,
+                      clearance2: float) -> str | None:
+    """What breaks the model at ``time`` s (lift-off, the rim on the floor, a leg through it:
+    :func:`contact_figures`' normal force and tilt, the legs' clearance), or None."""
+    if not normal > 0.0:
+        return f"lift-off at t = {time:.3f} s: the floor would have to pull (normal force {normal:.3g} N)"
+    if angle >= math.pi / 2:
+        return (f"tip-over at t = {time:.3f} s: tilt {math.degrees(angle):.1f} deg puts the hull's rim "
+                "on the floor")
+    clearance = (clearance1, clearance2)
+    low = min(range(2), key=lambda k: clearance[k])
+    if clearance[low] <= 0.0:
+        return f"leg {low + 1} through the floor at t = {time:.3f} s (its mass {-clearance[low] * 1e3:.1f} mm below)"
+    return None
+
+
 class AssumptionError(RuntimeError):
     """The rolling model no longer describes the robot: lift-off, tip-over, a leg in the floor."""
 
@@ -365,21 +399,11 @@ class ContactWatch:
     def check(self, time: float, state: Sequence[float], observation: Observation) -> ContactReport:
         """The report at ``state`` from the model's ``observation`` of it."""
         fx, fy, fz = observation.contact_force
-        up = up_in_body(state[2], state[3])
-        normal = fx * up[0] + fy * up[1] + fz * up[2]
-        tangential = math.sqrt(max(0.0, fx * fx + fy * fy + fz * fz - normal * normal))
-        angle = tilt(state[2], state[3])
+        normal, tangential, angle = contact_figures(state[2], state[3], fx, fy, fz)
         clearance = observation.leg_heights
-        if not normal > 0.0:
-            raise AssumptionError(f"lift-off at t = {time:.3f} s: the floor would have to pull "
-                                      f"(normal force {normal:.3g} N)")
-        if angle >= math.pi / 2:
-            raise AssumptionError(f"tip-over at t = {time:.3f} s: tilt {math.degrees(angle):.1f} deg "
-                                      "puts the hull's rim on the floor")
-        low = min(range(2), key=lambda k: clearance[k])
-        if clearance[low] <= 0.0:
-            raise AssumptionError(f"leg {low + 1} through the floor at t = {time:.3f} s "
-                                      f"(its mass {-clearance[low] * 1e3:.1f} mm below)")
+        broken = assumption_broken(time, normal, angle, *clearance)
+        if broken is not None:
+            raise AssumptionError(broken)
         ratio = tangential / normal
         self.worst_friction_ratio = max(self.worst_friction_ratio, ratio)
         exceeded = ratio > self.model.parameters.friction_coefficient

@@ -10,12 +10,18 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
 
 from rrrobot_msgs_py.parameters import SIMULATOR
 from rrrobot_sim import rolling
 from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model, body_angular_velocity
 from rrrobot_sim.rolling import AssumptionError, ContactReport, ContactWatch, RollingModel
+
+MODEL_INDEX = {"yaw": 0, "roll_yaw": 1, "rolling": 2}
+"""The ``model`` argument of the compiled kernels (rrrobot_sim.kernels)."""
 
 __all__ = ["NANOSECONDS", "AssumptionError", "CommandError", "DivergenceError", "Simulation",
            "SimulationState"]
@@ -143,6 +149,11 @@ class Simulation:
         self.physics_rate = float(physics_rate)
         self.drive = drive or LegDrive()
         self.initial_legs = (float(initial_legs[0]), float(initial_legs[1]))
+        self._kernel: Any = None
+        if model.compiled:
+            from rrrobot_sim.kernels import rk4_steps  # numba loads its cache here, once
+
+            self._kernel = rk4_steps
         self.reset()
 
     @property
@@ -159,6 +170,10 @@ class Simulation:
             self.model = model
             if isinstance(model, RollingModel):
                 self._watch = ContactWatch(model)
+            if model.compiled and self._kernel is None:
+                from rrrobot_sim.kernels import rk4_steps
+
+                self._kernel = rk4_steps
         if physics_rate is not None:
             _check_rate(physics_rate)
             self.physics_rate = float(physics_rate)
@@ -260,12 +275,23 @@ class Simulation:
             steps = self._steps(duration_ns)
             h = duration_ns / NANOSECONDS / steps
             d = self.drive
-            x, delivered1, delivered2 = self.model.rk4_steps(
-                self._x, command[0], command[1], h, steps, d.torque_limit, d.max_speed, d.damping,
-                d.coulomb, d.smoothing_speed(h, self.model.parameters.leg_inertia))
+            drive = (d.torque_limit, d.max_speed, d.damping, d.coulomb,
+                     d.smoothing_speed(h, self.model.parameters.leg_inertia))
+            x: Sequence[float]
+            if self.model.compiled:
+                array = np.array(self._x, dtype=np.float64)
+                delivered1, delivered2 = self._kernel(MODEL_INDEX[self.model.name], array, command[0],
+                                                      command[1], h, steps, *drive,
+                                                      self.model.kernel_parameters)
+                x = array.tolist()
+            else:
+                x, delivered1, delivered2 = self.model.rk4_steps(self._x, command[0], command[1], h,
+                                                                 steps, *drive)
             self._check(x)
         except DivergenceError:
-            self._tipping_over()
+            tipping = tipping_over(self.model, self._x, self._time_ns)
+            if tipping is not None:
+                raise AssumptionError(tipping) from None
             raise
         self._x = list(x)
         self._time_ns += duration_ns
@@ -274,35 +300,58 @@ class Simulation:
             self._observe(command, h)
         return self.state
 
-    def _tipping_over(self) -> None:
-        """A rolling body falling onto its rim diverges within a hold (Euler rates grow without
-        bound as pitch nears 90 deg): that is a tip-over, raised as one."""
-        if not isinstance(self.model, RollingModel):
-            return
-        tilt = rolling.tilt(self._x[2], self._x[3])
-        if tilt > TIPPING_TILT:
-            raise AssumptionError(f"tip-over at t = {self._time_ns / NANOSECONDS:.3f} s: tilt "
-                                  f"{math.degrees(tilt):.1f} deg and falling, the hull's rim reaches "
-                                  "the floor")
+    def nominal_steps(self, duration_ns: int) -> int:
+        """RK4 steps for a hold of ``duration_ns`` by ``physics_rate`` alone."""
+        return max(1, math.ceil(duration_ns / NANOSECONDS * self.physics_rate - 1e-9))
+
+    @property
+    def state_vector(self) -> tuple[float, ...]:
+        """The model's state as integrated: (q, q_dot), or (q, u) for the rolling model."""
+        return tuple(self._x)
 
     def _steps(self, duration_ns: int) -> int:
         """RK4 steps for a hold: by ``physics_rate``, more while the state moves fast."""
         seconds = duration_ns / NANOSECONDS
-        nominal = max(1, math.ceil(seconds * self.physics_rate - 1e-9))
+        nominal = self.nominal_steps(duration_ns)
         fastest = max(abs(v) for v in self._x[self.model.dof:])
         needed = max(nominal, math.ceil(seconds * fastest / MAX_ANGLE_PER_STEP - 1e-9))
         if needed > MAX_SUBSTEP_FACTOR * nominal:
-            raise DivergenceError(f"rates of {fastest:.3g} rad/s at t = {self._time_ns / NANOSECONDS:.6f} s "
-                                  "are beyond what the integrator can follow")
+            raise DivergenceError(too_fast(fastest, self._time_ns))
         return needed
 
     def _check(self, x: Sequence[float]) -> None:
         if not all(math.isfinite(v) for v in x):
-            raise DivergenceError(f"state diverged at t = {self._time_ns / NANOSECONDS:.6f} s")
+            raise DivergenceError(not_finite(self._time_ns))
         fastest = max(abs(v) for v in x[self.model.dof:])
         if fastest > MAX_RATE:
-            raise DivergenceError(f"rates reached {fastest:.3g} rad/s at t = "
-                                  f"{self._time_ns / NANOSECONDS:.6f} s")
+            raise DivergenceError(rate_limit(fastest, self._time_ns))
+
+
+# The divergences' words, for Simulation and the compiled closed loop alike.
+
+def too_fast(fastest: float, time_ns: int) -> str:
+    return (f"rates of {fastest:.3g} rad/s at t = {time_ns / NANOSECONDS:.6f} s "
+            "are beyond what the integrator can follow")
+
+
+def not_finite(time_ns: int) -> str:
+    return f"state diverged at t = {time_ns / NANOSECONDS:.6f} s"
+
+
+def rate_limit(fastest: float, time_ns: int) -> str:
+    return f"rates reached {fastest:.3g} rad/s at t = {time_ns / NANOSECONDS:.6f} s"
+
+
+def tipping_over(model: Model | RollingModel, x: Sequence[float], time_ns: int) -> str | None:
+    """A rolling body falling onto its rim diverges within a hold (Euler rates grow without
+    bound as pitch nears 90 deg): that is a tip-over, said as one; None otherwise."""
+    if not isinstance(model, RollingModel):
+        return None
+    tilt = rolling.tilt(x[2], x[3])
+    if tilt > TIPPING_TILT:
+        return (f"tip-over at t = {time_ns / NANOSECONDS:.3f} s: tilt {math.degrees(tilt):.1f} deg and "
+                "falling, the hull's rim reaches the floor")
+    return None
 
 
 def _check_rate(physics_rate: float) -> None:
