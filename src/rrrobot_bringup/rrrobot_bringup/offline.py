@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +31,9 @@ from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import rolling
 from rrrobot_sim.imu import ImuSensor
 from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, SimulationState
+
+if TYPE_CHECKING:
+    from rrrobot_bringup.closed_loop import Trajectory
 
 RECORDED_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
                    names.GAIT_REFERENCE, names.ODOM)
@@ -159,6 +163,20 @@ def run_compiled(
 
     wall_start = time.perf_counter()
     trajectory = closed_loop.simulate(config, duration)
+    result = result_of(config, trajectory, bag=bag, second_odometry=second_odometry, wall_start=wall_start)
+    if progress is not None:
+        progress(float(result.time[-1]), duration)
+    return result
+
+
+def result_of(config: RunConfig, trajectory: Trajectory, *, bag: BagWriter | None = None,
+              second_odometry: str | None = None, wall_start: float | None = None) -> RunResult:
+    """The RunResult of a compiled run's trajectory: each sample's sensors, odometry and
+    messages (into ``bag`` if given), as :func:`run_offline` makes them; ``wall_start`` is
+    the perf_counter time the run began (default: now)."""
+    from rrrobot_bringup import closed_loop
+
+    start = time.perf_counter() if wall_start is None else wall_start
     states = closed_loop.states_of(trajectory)
     outputs = _Outputs(config, len(states), states[0].position is not None, bag, second_odometry)
     commands = trajectory.commands.tolist()
@@ -166,8 +184,6 @@ def run_compiled(
     for k, state in enumerate(states):
         row = reference[k]
         outputs.sample(k, state, (commands[k][0], commands[k][1]), (row[0], row[1]), (row[2], row[3]))
-    if progress is not None:
-        progress(states[-1].time, duration)
     ratios = trajectory.friction_ratios
     worst, warnings = float("nan"), 0
     if ratios is not None:
@@ -175,7 +191,7 @@ def run_compiled(
         exceeded = ratios > mu
         worst = float(ratios.max())
         warnings = int(np.count_nonzero(exceeded[1:] & ~exceeded[:-1]) + int(exceeded[0]))
-    return outputs.result(time.perf_counter() - wall_start, trajectory.stopped, worst, warnings)
+    return outputs.result(time.perf_counter() - start, trajectory.stopped, worst, warnings)
 
 
 class _Outputs:
