@@ -20,15 +20,18 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
 from typing import IO
 
+import numpy as np
 import yaml
 from mcap.writer import CompressionType, Writer
+from numpy.typing import NDArray
 
+from rrrobot_bags import bulk
 from rrrobot_bags.errors import BagError
 from rrrobot_bags.layout import (
     BAG_METADATA_VERSION,
@@ -47,6 +50,18 @@ MIN_BAG_SIZE = 16384
 mistyped limit must not make a file per message."""
 MESSAGE_RECORD_OVERHEAD = 31
 """Bytes of an MCAP message record besides its data (opcode, length, ids, times)."""
+
+
+@dataclass(frozen=True)
+class TopicRows:
+    """Messages of one topic for :meth:`BagWriter.write_rows`: ``rows[i]`` is message i's
+    serialized data (all of one size), logged at ``log_time_ns[i]`` (sim time), in the
+    batch's order at ``sample[i]``."""
+
+    topic: str
+    sample: NDArray[np.int64]
+    log_time_ns: NDArray[np.int64]
+    rows: NDArray[np.uint8]
 
 
 @dataclass
@@ -72,6 +87,12 @@ class _Span:
             self.first_ns = log_time_ns
         self.last_ns = max(self.last_ns, log_time_ns)
 
+    def add_many(self, topic: str, count: int, first_ns: int, last_ns: int) -> None:
+        self.counts[topic] = self.counts.get(topic, 0) + count
+        if self.first_ns is None or first_ns < self.first_ns:
+            self.first_ns = first_ns
+        self.last_ns = max(self.last_ns, last_ns)
+
     @property
     def start_ns(self) -> int:
         return self.first_ns or 0
@@ -95,6 +116,7 @@ class _Piece:
             self.file: IO[bytes] = open(path, "wb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise BagError(f"cannot write {path}: {exc.strerror}") from exc
+        self.chunk_size = chunk_size
         self.writer = Writer(self.file, chunk_size=chunk_size, compression=COMPRESSIONS[compression])
         self.writer.start(profile=PROFILE, library="rrrobot")
         if run_metadata:
@@ -129,6 +151,20 @@ class _Piece:
             self._written, self._pending = written, 0
         else:
             self._pending += len(data) + MESSAGE_RECORD_OVERHEAD
+
+    def write_rows(self, batch: list[TopicRows]) -> None:
+        channels = []
+        for entry in batch:
+            already = self.span.counts.get(entry.topic, 0)
+            channels.append(bulk.ChannelRows(
+                self.channels[entry.topic], entry.sample, entry.log_time_ns,
+                np.arange(already, already + len(entry.rows), dtype=np.int64), entry.rows))
+        bulk.add_messages(self.writer, self.chunk_size, channels)
+        for entry in batch:
+            if len(entry.rows):
+                self.span.add_many(entry.topic, len(entry.rows), int(entry.log_time_ns.min()),
+                                   int(entry.log_time_ns.max()))
+        self._written, self._pending = self.file.tell(), 0
 
     def close(self, topics: Mapping[str, _Topic]) -> None:
         self.writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
@@ -276,6 +312,39 @@ class BagWriter:
                     log_time_ns if publish_time_ns is None else publish_time_ns, data)
         entry.count += 1
         self._span.add(topic, log_time_ns)
+
+    def write_rows(self, batch: Sequence[TopicRows]) -> None:
+        """Append many serialized messages at once (:class:`TopicRows`), ordered by their
+        ``sample`` and, within a sample, by their place in ``batch``: the same bag as
+        :meth:`write` called for each in that order, at array speed.
+
+        Raises
+        ------
+        BagError
+            As :meth:`write` does.
+        """
+        batch = list(batch)
+        for entry in batch:
+            if entry.topic not in self._topics:
+                raise BagError(f"topic {entry.topic!r} was not added to the bag")
+        if self._failed or self._closed:
+            raise BagError(f"{self.path} is {'closed' if self._closed else 'no longer writable'}")
+        if self.split:  # pieces end at a message: the plain path decides where
+            order = sorted(((int(s), k, i) for k, e in enumerate(batch) for i, s in enumerate(e.sample)))
+            for _, k, i in order:
+                entry = batch[k]
+                self.write(entry.topic, int(entry.log_time_ns[i]), entry.rows[i].tobytes())
+            return
+        present = [e for e in batch if len(e.rows)]
+        if not present:
+            return
+        if self._span.first_ns is None:
+            self._piece_start_ns = min(int(e.log_time_ns[np.argmin(e.sample)]) for e in present)
+        self._guard(self._piece.write_rows, present)
+        for entry in present:
+            self._topics[entry.topic].count += len(entry.rows)
+            self._span.add_many(entry.topic, len(entry.rows), int(entry.log_time_ns.min()),
+                                int(entry.log_time_ns.max()))
 
     def _full(self, log_time_ns: int, size: int) -> bool:
         piece = self._piece

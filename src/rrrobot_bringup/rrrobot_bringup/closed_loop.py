@@ -33,7 +33,6 @@ from rrrobot_sim.simulation import (
     MAX_SUBSTEP_FACTOR,
     NANOSECONDS,
     DivergenceError,
-    SimulationState,
 )
 
 FINISHED = 0
@@ -225,33 +224,3 @@ def simulate(config: RunConfig, duration: float) -> Trajectory:
                       friction_ratios=friction_ratios[:samples] if rolling_model else None,
                       stopped=stopped)
 
-
-def states_of(trajectory: Trajectory) -> list[SimulationState]:
-    """Each sample as the SimulationState Simulation.state gives (for the messages)."""
-    model, x = trajectory.model, trajectory.states
-    out = []
-    efforts = trajectory.efforts.tolist()
-    if isinstance(model, RollingModel):
-        forces = trajectory.specific_forces
-        assert forces is not None
-        radius = model.parameters.radius
-        for k, row in enumerate(x.tolist()):
-            q, u = tuple(row[:7]), tuple(row[7:])
-            vx, vy = model.velocity(row)
-            out.append(SimulationState(
-                time_ns=int(trajectory.time_ns[k]), q=q, qd=u, legs=(q[5], q[6]), leg_rates=(u[3], u[4]),
-                roll=q[2], yaw=q[4], roll_rate=u[0], yaw_rate=u[2], effort=(efforts[k][0], efforts[k][1]),
-                pitch=q[3], pitch_rate=u[1], position=(q[0], q[1], radius),
-                linear_velocity=rolling.rotate_to_body(q[2], q[3], q[4], (vx, vy, 0.0)),
-                specific_force=(float(forces[k, 0]), float(forces[k, 1]), float(forces[k, 2]))))
-        return out
-    n = model.dof
-    for k, row in enumerate(x.tolist()):
-        q, qd = tuple(row[:n]), tuple(row[n:])
-        roll, yaw = model.roll_yaw(q)
-        roll_rate, yaw_rate = model.roll_yaw_rates(qd)
-        out.append(SimulationState(
-            time_ns=int(trajectory.time_ns[k]), q=q, qd=qd, legs=model.legs(q), leg_rates=model.legs(qd),
-            roll=roll, yaw=yaw, roll_rate=roll_rate, yaw_rate=yaw_rate,
-            effort=(efforts[k][0], efforts[k][1])))
-    return out

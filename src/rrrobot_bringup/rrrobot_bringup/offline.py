@@ -174,16 +174,19 @@ def result_of(config: RunConfig, trajectory: Trajectory, *, bag: BagWriter | Non
     """The RunResult of a compiled run's trajectory: each sample's sensors, odometry and
     messages (into ``bag`` if given), as :func:`run_offline` makes them; ``wall_start`` is
     the perf_counter time the run began (default: now)."""
-    from rrrobot_bringup import closed_loop
+    from rrrobot_bringup import bulk_outputs
 
     start = time.perf_counter() if wall_start is None else wall_start
-    states = closed_loop.states_of(trajectory)
-    outputs = _Outputs(config, len(states), states[0].position is not None, bag, second_odometry)
-    commands = trajectory.commands.tolist()
-    reference = trajectory.reference.tolist()
-    for k, state in enumerate(states):
-        row = reference[k]
-        outputs.sample(k, state, (commands[k][0], commands[k][1]), (row[0], row[1]), (row[2], row[3]))
+    outputs = bulk_outputs.run_outputs(config, trajectory, with_messages=bag is not None,
+                                       second_odometry=second_odometry)
+    if bag is not None:
+        add_topics(bag, trajectory.model.name == "rolling", second_odometry)
+        bag.write_rows(outputs.messages)
+    s = bulk_outputs.samples_of(trajectory)
+    position = s.position if s.position is not None else np.zeros((len(s.time_ns), 3))
+    columns = np.column_stack([s.time_ns / NANOSECONDS, s.legs, s.leg_rates, s.roll, s.yaw,
+                               trajectory.reference[:, :2], trajectory.commands, outputs.odom, s.pitch,
+                               position[:, :2]])
     ratios = trajectory.friction_ratios
     worst, warnings = float("nan"), 0
     if ratios is not None:
@@ -191,7 +194,29 @@ def result_of(config: RunConfig, trajectory: Trajectory, *, bag: BagWriter | Non
         exceeded = ratios > mu
         worst = float(ratios.max())
         warnings = int(np.count_nonzero(exceeded[1:] & ~exceeded[:-1]) + int(exceeded[0]))
-    return outputs.result(time.perf_counter() - start, trajectory.stopped, worst, warnings)
+    return _result(config, columns, s.position is not None, time.perf_counter() - start, trajectory.stopped,
+                   worst, warnings)
+
+
+def add_topics(bag: BagWriter, has_position: bool, second_odometry: str | None) -> None:
+    """Declare what a run records, in the order its messages come."""
+    for topic in RECORDED_TOPICS + (ROLLING_TOPICS if has_position else ()):
+        bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+    if second_odometry is not None:
+        topic = names.SECOND_ODOM[second_odometry]
+        bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+
+
+def _result(config: RunConfig, columns: NDArray[np.float64], has_position: bool, wall: float,
+            stopped: str | None, peak_friction_ratio: float, friction_warnings: int) -> RunResult:
+    return RunResult(
+        config=config, time=columns[:, 0], legs=columns[:, 1:3], leg_rates=columns[:, 3:5],
+        roll=columns[:, 5], yaw=columns[:, 6], reference=columns[:, 7:9], torque=columns[:, 9:11],
+        odom=columns[:, 11:13], wall_seconds=wall,
+        pitch=columns[:, 13] if has_position else None,
+        position=columns[:, 14:16] if has_position else None,
+        peak_friction_ratio=peak_friction_ratio, friction_warnings=friction_warnings, stopped=stopped,
+    )
 
 
 class _Outputs:
@@ -216,11 +241,7 @@ class _Outputs:
         self.has_position = has_position
         self.bag = bag
         if bag is not None:
-            for topic in RECORDED_TOPICS + (ROLLING_TOPICS if has_position else ()):
-                bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
-            if second_odometry is not None:
-                topic = names.SECOND_ODOM[second_odometry]
-                bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+            add_topics(bag, has_position, second_odometry)
         self.columns = np.empty((samples, 16))
         self.filled = 0
 
@@ -265,17 +286,8 @@ class _Outputs:
 
     def result(self, wall: float, stopped: str | None, peak_friction_ratio: float,
                friction_warnings: int) -> RunResult:
-        columns = self.columns[:self.filled]
-        has_position = self.has_position
-        return RunResult(
-            config=self.config, time=columns[:, 0], legs=columns[:, 1:3], leg_rates=columns[:, 3:5],
-            roll=columns[:, 5], yaw=columns[:, 6], reference=columns[:, 7:9], torque=columns[:, 9:11],
-            odom=columns[:, 11:13], wall_seconds=wall,
-            pitch=columns[:, 13] if has_position else None,
-            position=columns[:, 14:16] if has_position else None,
-            peak_friction_ratio=peak_friction_ratio, friction_warnings=friction_warnings,
-            stopped=stopped,
-        )
+        return _result(self.config, self.columns[:self.filled], self.has_position, wall, stopped,
+                       peak_friction_ratio, friction_warnings)
 
 
 def _planar(estimate: OdometryState | RollingState) -> tuple[float, float]:

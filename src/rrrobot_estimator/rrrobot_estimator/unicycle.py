@@ -141,39 +141,60 @@ class UnicycleOdometry:
                 yaw_rate=yaw_rate, velocity=self._velocity(roll_rate, yaw),
                 position_variance=s.position_variance, yaw_variance=s.yaw_variance)
             return self.state
-        dt = time - s.time
-        if dt < 0.0:
+        if time - s.time < 0.0:
             raise OdometryError(f"IMU time went backwards: {time} s after {s.time} s")
-        yaw_unwrapped = s.yaw + _wrap(yaw - s.yaw)
-        v0 = s.velocity
-        v1 = self._velocity(roll_rate, yaw_unwrapped)
-        step = 0.5 * dt * math.hypot(v0[0] + v1[0], v0[1] + v1[1])
-        self._slip_variance += self.noise.position_per_metre * step
-        if gyro_variance > EXACT_VARIANCE:
-            self._white_variance += self.radius ** 2 * gyro_variance * dt * dt
+        noise = self.noise
+        (x, y, yaw_unwrapped, vx, vy, distance, self._slip_variance, self._white_variance,
+         position_variance, yaw_variance) = unicycle_step(
+            self.radius, noise.position_per_metre, noise.yaw_per_second, noise.imu.gyro_turn_on,
+            noise.imu.gyro_random_walk, self._start, s.time, s.x, s.y, s.yaw, s.velocity[0],
+            s.velocity[1], s.distance, self._slip_variance, self._white_variance, s.yaw_variance,
+            time, yaw, roll_rate, gyro_variance)
         self.state = OdometryState(
-            time=time,
-            x=s.x + 0.5 * dt * (v0[0] + v1[0]),
-            y=s.y + 0.5 * dt * (v0[1] + v1[1]),
-            roll=roll,
-            yaw=yaw_unwrapped,
-            velocity=v1,
-            roll_rate=roll_rate,
-            yaw_rate=yaw_rate,
-            distance=s.distance + step,
-            position_variance=self._slip_variance + self._white_variance + self._bias_variance(time),
-            yaw_variance=s.yaw_variance + self.noise.yaw_per_second * dt,
+            time=time, x=x, y=y, roll=roll, yaw=yaw_unwrapped, velocity=(vx, vy), roll_rate=roll_rate,
+            yaw_rate=yaw_rate, distance=distance, position_variance=position_variance,
+            yaw_variance=yaw_variance,
         )
         return self.state
 
-    def _bias_variance(self, time: float) -> float:
-        """The roll-rate bias's share: turn-on r sigma_b t and random walk r K t^(3/2) / sqrt(3)."""
-        t, imu = time - self._start, self.noise.imu
-        return self.radius ** 2 * (imu.gyro_turn_on ** 2 * t * t + imu.gyro_random_walk ** 2 * t ** 3 / 3.0)
-
     def _velocity(self, roll_rate: float, yaw: float) -> tuple[float, float]:
-        nu = self.radius * roll_rate
-        return (nu * math.sin(yaw), -nu * math.cos(yaw))
+        return unicycle_velocity(self.radius, roll_rate, yaw)
+
+
+# Eq. (5)'s arithmetic as plain functions of floats: UnicycleOdometry.update and the compiled
+# pass over a whole run (rrrobot_estimator.batch) share them.
+
+def unicycle_velocity(radius: float, roll_rate: float, yaw: float) -> tuple[float, float]:
+    """(X_dot, Y_dot) in ``odom`` for nu = r roll_rate along the heading's right normal, m/s."""
+    nu = radius * roll_rate
+    return (nu * math.sin(yaw), -nu * math.cos(yaw))
+
+
+def unicycle_step(radius: float, position_per_metre: float, yaw_per_second: float, gyro_turn_on: float,
+                  gyro_random_walk: float, start: float, time0: float, x0: float, y0: float, yaw0: float,
+                  vx0: float, vy0: float, distance0: float, slip_variance: float, white_variance: float,
+                  yaw_variance: float, time: float, yaw: float, roll_rate: float,
+                  gyro_variance: float) -> tuple[float, float, float, float, float, float, float, float,
+                                                 float, float]:
+    """One trapezoidal step of eq. (5) from the state at ``time0`` to the sample at ``time``:
+    (x, y, unwrapped yaw, X_dot, Y_dot, distance, slip variance, white-noise variance,
+    position variance, yaw variance), with the variance terms of the module docstring."""
+    dt = time - time0
+    yaw_unwrapped = yaw0 + math.atan2(math.sin(yaw - yaw0), math.cos(yaw - yaw0))
+    nu = radius * roll_rate  # unicycle_velocity, spelled out: compiled code calls compiled code
+    v1 = (nu * math.sin(yaw_unwrapped), -nu * math.cos(yaw_unwrapped))
+    step = 0.5 * dt * math.hypot(vx0 + v1[0], vy0 + v1[1])
+    slip_variance += position_per_metre * step
+    if gyro_variance > EXACT_VARIANCE:
+        white_variance += radius * radius * gyro_variance * dt * dt
+    # The roll-rate bias's share: turn-on r sigma_b t and random walk r K t^(3/2) / sqrt(3).
+    # Powers as products: compiled and interpreted, pow may round differently.
+    t = time - start
+    bias_variance = radius * radius * (gyro_turn_on * gyro_turn_on * t * t
+                                       + gyro_random_walk * gyro_random_walk * t * t * t / 3.0)
+    return (x0 + 0.5 * dt * (vx0 + v1[0]), y0 + 0.5 * dt * (vy0 + v1[1]), yaw_unwrapped, v1[0], v1[1],
+            distance0 + step, slip_variance, white_variance,
+            slip_variance + white_variance + bias_variance, yaw_variance + yaw_per_second * dt)
 
 
 def roll_yaw_rates(roll: float, angular_velocity: tuple[float, float, float]) -> tuple[float, float]:
@@ -186,5 +207,3 @@ def roll_yaw_rates(roll: float, angular_velocity: tuple[float, float, float]) ->
     return wx, wy * math.sin(roll) + wz * math.cos(roll)
 
 
-def _wrap(angle: float) -> float:
-    return math.atan2(math.sin(angle), math.cos(angle))

@@ -25,6 +25,9 @@ class CdrWriter:
 
     def __init__(self) -> None:
         self._buffer = bytearray(ENCAPSULATION)
+        self.float64_arrays: list[tuple[int, int]] = []
+        """(offset, count) of each float64 array written, in order: where rrrobot_msgs_py.bulk
+        puts the values of many messages of one layout."""
 
     def _align(self, size: int) -> None:
         pad = -(len(self._buffer) - 4) % size
@@ -56,6 +59,7 @@ class CdrWriter:
         """A fixed-size array (no count)."""
         if values:
             self._align(8)
+            self.float64_arrays.append((len(self._buffer), len(values)))
             self._buffer.extend(struct.pack(f"<{len(values)}d", *values))
 
     def float64_sequence(self, values: Sequence[float]) -> None:

@@ -39,13 +39,16 @@ class JointStateMsg:
 
     def encode(self) -> bytes:
         w = CdrWriter()
+        self.write(w)
+        return w.getvalue()
+
+    def write(self, w: CdrWriter) -> None:
         w.time(self.stamp_ns)
         w.string(self.frame_id)
         w.string_sequence(self.name)
         w.float64_sequence(self.position)
         w.float64_sequence(self.velocity)
         w.float64_sequence(self.effort)
-        return w.getvalue()
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> JointStateMsg:
@@ -77,6 +80,10 @@ class ImuMsg:
 
     def encode(self) -> bytes:
         w = CdrWriter()
+        self.write(w)
+        return w.getvalue()
+
+    def write(self, w: CdrWriter) -> None:
         w.time(self.stamp_ns)
         w.string(self.frame_id)
         w.float64_array(self.orientation)
@@ -85,7 +92,6 @@ class ImuMsg:
         w.float64_array(self.angular_velocity_covariance)
         w.float64_array(self.linear_acceleration)
         w.float64_array(self.linear_acceleration_covariance)
-        return w.getvalue()
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> ImuMsg:
@@ -118,6 +124,10 @@ class OdometryMsg:
 
     def encode(self) -> bytes:
         w = CdrWriter()
+        self.write(w)
+        return w.getvalue()
+
+    def write(self, w: CdrWriter) -> None:
         w.time(self.stamp_ns)
         w.string(self.frame_id)
         w.string(self.child_frame_id)
@@ -127,7 +137,6 @@ class OdometryMsg:
         w.float64_array(self.linear)
         w.float64_array(self.angular)
         w.float64_array(self.twist_covariance)
-        return w.getvalue()
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> OdometryMsg:
@@ -151,8 +160,11 @@ class ClockMsg:
 
     def encode(self) -> bytes:
         w = CdrWriter()
-        w.time(self.stamp_ns)
+        self.write(w)
         return w.getvalue()
+
+    def write(self, w: CdrWriter) -> None:
+        w.time(self.stamp_ns)
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> ClockMsg:

@@ -82,6 +82,21 @@ class ImuNoise:
         self._bias = self._bias + self._walk * draw[6:]
         return _vector(measured[:3]), _vector(measured[3:])
 
+    def sample_many(self, angular_velocity: NDArray[np.float64],
+                    specific_force: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """:meth:`sample` of each row of the true ω (n, 3) and specific force (n, 3), in one
+        go: the same draws from the same stream, the same sums in the same order, so the same
+        readings (n, 3) and (n, 3) as n calls, and the biases walked on as far."""
+        exact = np.column_stack([np.asarray(angular_velocity, float), np.asarray(specific_force, float)])
+        if self._exact:
+            return exact[:, :3], exact[:, 3:]
+        draws = self._rng.standard_normal((len(exact), 12))  # numpy draws 12 per row, in order
+        # Row k of the cumulative sum is the bias at sample k (sequential sums, as sample adds).
+        biases = np.cumsum(np.vstack([self._bias, self._walk * draws[:, 6:]]), axis=0)
+        measured = (exact + biases[:-1]) + self._white * draws[:, :6]
+        self._bias = biases[-1]
+        return measured[:, :3], measured[:, 3:]
+
     @property
     def angular_velocity_variance(self) -> float:
         """Variance of one gyro sample's white noise per axis, (rad/s)^2."""
