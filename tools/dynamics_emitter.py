@@ -137,7 +137,7 @@ def emit_rk4(name: str, model: Integrand, *, numba: bool, indent: str = "",
     head = [f"{indent}{NUMBA_DECORATOR if numba else ''}def {name}({signature}):",
             f'{inside}"""``count`` RK4 steps of ``h`` s with the leg commands (tau1, tau2) delivered by',
             f"{inside}the motors' torque-speed band and less joint friction, both re-evaluated at every",
-            f"{inside}step; {'overwrites ``' + state + '`` and returns' if numba else 'returns the state and'} "
+            f"{inside}step; {f'overwrites ``{state}`` and returns' if numba else 'returns the state and'} "
             'the sums of the delivered motor torques."""']
     if numba:
         everything = model.coordinates + model.speeds

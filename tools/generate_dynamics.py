@@ -22,16 +22,16 @@ import sympy as sp
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 
-from dynamics_emitter import (  # noqa: E402
+from dynamics_emitter import (
     NUMBA_DECORATOR,
     Integrand,
     numba_header,
     parameter_lines,
     straight_line,
 )
-from dynamics_emitter import emit_rk4 as emit_rk4_loop  # noqa: E402
+from dynamics_emitter import emit_rk4 as emit_rk4_loop
 
-from rrrobot_sim.derive.fixed_base import equations  # noqa: E402
+from rrrobot_sim.derive.fixed_base import equations
 
 PACKAGE = pathlib.Path(__file__).resolve().parents[1] / "src/rrrobot_sim/rrrobot_sim"
 OUTPUTS = {"python": PACKAGE / "_generated_dynamics.py", "numba": PACKAGE / "_generated_dynamics_numba.py"}
@@ -270,7 +270,7 @@ def generate() -> dict[str, str]:
     return {
         "python": "\n".join([*header, "from math import cos, sin, tanh"]) + "\n\n\n"
                   + "\n\n\n".join(python) + "\n",
-        "numba": "\n".join([*header, "# The same equations as _generated_dynamics.py, compiled: the hot path.",
+        "numba": "\n".join([*header, "# _generated_dynamics.py's equations, compiled: the hot path.",
                             "import numpy as np", *numba_header()]) + "\n\n\n"
                  + "\n\n\n".join(numba) + "\n",
     }

@@ -42,7 +42,7 @@ class ChannelRows:
     rows: NDArray[np.uint8]
 
 
-class _ArrayMessageIndex(MessageIndex):
+class _ArrayMessageIndex(MessageIndex):  # type: ignore[misc]  # mcap is untyped
     """A MessageIndex whose (log time, offset) pairs are arrays (``blocks``), written in one
     piece; pairs the builder appends to ``records`` one by one come after them."""
 
@@ -58,7 +58,7 @@ class _ArrayMessageIndex(MessageIndex):
 
     def write(self, stream: RecordBuilder) -> None:
         pairs = np.concatenate([*self.blocks, np.array(self.records, dtype="<u8").reshape(-1, 2)])
-        stream.start_record(MESSAGE_INDEX_OPCODE)  # type: ignore[arg-type]
+        stream.start_record(MESSAGE_INDEX_OPCODE)
         stream.write2(self.channel_id)
         stream.write4(pairs.size * 8)
         stream.write(np.ascontiguousarray(pairs, dtype="<u8").tobytes())

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
 from rrrobot_bags import BagError, BagReader, BagWriter
+from rrrobot_bags.writer import TopicRows
 from rrrobot_msgs_py import conversions, names
+from rrrobot_msgs_py.bulk import encode_rows
 from rrrobot_msgs_py.messages import ClockMsg, JointStateMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
 
@@ -238,3 +241,39 @@ def test_disk_full_is_one_line_and_what_was_written_is_readable(tmp_path: Path) 
     assert info.truncated and info.topics[names.CLOCK].count > 1000
     stamps = [m.log_time_ns for m in BagReader(path).messages()]
     assert stamps == list(range(len(stamps)))
+
+
+@pytest.mark.parametrize("split", [{}, {"max_bag_duration": 0.7}])
+def test_many_messages_at_once_make_the_bag_of_one_at_a_time(tmp_path: Path, split: dict[str, float]) -> None:
+    """BagWriter.write_rows: the same file as write() per message in the rows' order, across
+    chunk boundaries, interleaved with single writes and over pieces."""
+    count = 400
+    times = np.arange(count, dtype=np.int64) * 5_000_000
+    legs = np.column_stack([0.01 * np.arange(count), np.cos(np.arange(count))])
+    states = encode_rows(conversions.leg_command(0, (0.0, 0.0)), times, [legs])
+    clocks = encode_rows(ClockMsg(0), times, [])
+    paths = []
+    for how in ("one", "many"):
+        (tmp_path / how).mkdir()
+        path = tmp_path / how / "bag.mcap"
+        with BagWriter(path, chunk_size=4096, **split) as bag:  # type: ignore[arg-type]
+            for topic in (names.CLOCK, names.JOINT_COMMANDS):
+                bag.add_topic(topic, names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+            bag.write(names.CLOCK, 0, ClockMsg(0).encode())
+            if how == "one":
+                for k in range(1, count):
+                    bag.write(names.CLOCK, int(times[k]), ClockMsg(int(times[k])).encode())
+                    bag.write(names.JOINT_COMMANDS, int(times[k]),
+                              conversions.leg_command(int(times[k]), tuple(legs[k])).encode())
+            else:
+                rest = np.arange(1, count)
+                bag.write_rows([TopicRows(names.CLOCK, rest, times[1:], clocks[1:]),
+                                TopicRows(names.JOINT_COMMANDS, rest, times[1:], states[1:])])
+            bag.write(names.CLOCK, int(times[-1]) + 1, ClockMsg(int(times[-1]) + 1).encode())
+        paths.append(bag.path)
+    one, many = (sorted(p.rglob("*")) if p.is_dir() else [p] for p in paths)
+    assert [p.name for p in one] == [p.name for p in many]
+    for a, b in zip(one, many, strict=True):
+        if a.is_file():
+            assert a.read_bytes() == b.read_bytes(), a.name
+    assert len(list(BagReader(paths[1]).messages([names.JOINT_COMMANDS]))) == count - 1

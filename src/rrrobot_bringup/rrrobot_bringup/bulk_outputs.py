@@ -185,7 +185,8 @@ def run_outputs(config: RunConfig, trajectory: Trajectory, *, with_messages: boo
     zeros = np.zeros(count)
     state_rows = encode_rows(
         conversions.joint_state(0, model_name, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0), 0.0, 0.0, 0.0, 0.0),
-        stamps, [np.column_stack([s.legs, *body[model_name]]), np.column_stack([s.leg_rates, *rates[model_name]]),
+        stamps, [np.column_stack([s.legs, *body[model_name]]),
+                 np.column_stack([s.leg_rates, *rates[model_name]]),
                  np.column_stack([s.effort, *(zeros for _ in body[model_name])])])
     imu_rows = encode_rows(imu_template, stamps, [orientation, None, gyro, None,
                                                   accel if rolling_model else None, None])
@@ -224,7 +225,7 @@ def _imu_samples(template: ImuSample, times: Array, orientation: Array, gyro: Ar
     quaternion = orientation.tolist() if template.orientation is not None else None
     force = accel.tolist() if template.specific_force is not None else None
     rates = gyro.tolist()
-    return [ImuSample(time=t, orientation=None if quaternion is None else (*quaternion[k],),  # type: ignore[arg-type]
+    return [ImuSample(time=t, orientation=None if quaternion is None else (*quaternion[k],),
                       angular_velocity=(rates[k][0], rates[k][1], rates[k][2]),
                       specific_force=None if force is None else (force[k][0], force[k][1], force[k][2]),
                       orientation_variance=template.orientation_variance,

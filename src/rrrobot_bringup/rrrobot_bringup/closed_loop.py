@@ -30,6 +30,7 @@ from rrrobot_sim.rolling import RollingModel
 from rrrobot_sim.simulation import (
     MAX_ANGLE_PER_STEP,
     MAX_RATE,
+    MODEL_INDEX,
     MAX_SUBSTEP_FACTOR,
     NANOSECONDS,
     DivergenceError,
@@ -81,8 +82,8 @@ def closed_loop(model: int, dof: int, state: NDArray[np.float64], reference: NDA
     efforts[0, 0] = 0.0
     efforts[0, 1] = 0.0
     if rolling:
-        figures = kernels.observe(x, 0.0, 0.0, drive, kernels.smoothing_speed(coulomb, initial_step, leg_inertia),
-                                  parameters, specific_forces[0])
+        smoothing = kernels.smoothing_speed(coulomb, initial_step, leg_inertia)
+        figures = kernels.observe(x, 0.0, 0.0, drive, smoothing, parameters, specific_forces[0])
         if not kernels.contact_holds(figures):
             _keep(figures, broken)
             return ASSUMPTION, 0, 0.0
@@ -194,7 +195,7 @@ def simulate(config: RunConfig, duration: float) -> Trajectory:
     hold = step_ns / NANOSECONDS
     broken = np.zeros(4)
     outcome, sample, value = closed_loop(
-        kernels.MODEL_INDEX[model.name], model.dof, np.array(simulation.state_vector), reference,
+        MODEL_INDEX[model.name], model.dof, np.array(simulation.state_vector), reference,
         np.array([gains.kp, gains.kd, gains.feedforward_inertia, gains.torque_limit]),
         np.array([drive.torque_limit, drive.max_speed, drive.damping, drive.coulomb]),
         hold, simulation.nominal_steps(step_ns), MAX_ANGLE_PER_STEP, MAX_SUBSTEP_FACTOR, MAX_RATE,

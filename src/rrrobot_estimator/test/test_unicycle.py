@@ -86,3 +86,20 @@ def test_gyro_noise_variance_matches_monte_carlo() -> None:
         errors.append(state.y + r * 0.5 * seconds)
     np.testing.assert_allclose(np.var(errors), state.position_variance, rtol=0.2)
     assert state.x == 0.0
+
+
+def test_a_whole_run_at_once_is_the_run_sample_by_sample() -> None:
+    """rrrobot_estimator.batch compiles eq. (5)'s step: the same estimates, bit for bit,
+    with every variance term in play."""
+    from rrrobot_estimator.batch import unicycle_track
+
+    noise = NoiseModel(imu=ImuNoiseSpec(gyro_turn_on=1e-4, gyro_random_walk=1e-5))
+    times = np.arange(2000) * 0.005
+    yaw = np.angle(np.exp(1j * (0.8 * times + 0.3 * np.sin(0.7 * times))))  # turning, wrapped to +-pi
+    roll_rate = 0.4 * np.cos(1.3 * times)
+    odometry = UnicycleOdometry(radius=0.2, noise=noise)
+    states = [odometry.update(t, 0.1, y, w, 0.0, 3e-6) for t, y, w in zip(times, yaw, roll_rate, strict=True)]
+    track = unicycle_track(UnicycleOdometry(radius=0.2, noise=noise), times, yaw, roll_rate, 3e-6)
+    expected = [(s.x, s.y, s.yaw, *s.velocity, s.position_variance, s.yaw_variance) for s in states]
+    np.testing.assert_array_equal(track, expected)
+    assert abs(track[-1, 2]) > math.pi  # unwrapped

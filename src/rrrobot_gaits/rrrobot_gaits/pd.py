@@ -65,7 +65,8 @@ class PDController:
 
 
 def pd_torque(kp: float, kd: float, feedforward_inertia: float, torque_limit: float, reference: float,
-              reference_rate: float, reference_acceleration: float, position: float, velocity: float) -> float:
+              reference_rate: float, reference_acceleration: float, position: float,
+              velocity: float) -> float:
     """One joint's PD torque, N m: a plain function of floats, so that the compiled closed
     loop (rrrobot_bringup.closed_loop) compiles this very formula."""
     tau = (kp * (reference - position) + kd * (reference_rate - velocity)

@@ -245,3 +245,22 @@ def test_start_delay_holds_the_initial_pose_first() -> None:
     assert ctrl.reference(2.5) == undelayed.reference(0.5)
     with pytest.raises(GaitError, match="start_delay"):
         GaitController("gait3", start_delay=-1.0)
+
+
+@pytest.mark.parametrize("name", [*FINITE_GAITS, "hold"])
+@pytest.mark.parametrize("cycles", [0, 2])
+def test_a_runs_reference_at_once_equals_it_sample_by_sample(name: str, cycles: int) -> None:
+    """GaitController.references (array arithmetic where the gait has it) gives exactly what
+    reference(t) gives: the hold of the start delay, the joining move, the gait, its end."""
+    controller = GaitController(name, cycles=cycles, gait3=Gait3Settings(ramp_time=1.5))
+    controller.command(0.0, (0.3, -0.2), (0.0, 0.0))
+    times = np.arange(0, 4001) * 0.005
+    rows = controller.references(times)
+    for k in range(0, len(times), 7):
+        r = controller.reference(float(times[k]))
+        assert tuple(rows[k]) == (*r.position, *r.velocity, *r.acceleration), (name, times[k])
+
+
+def test_references_need_a_started_gait() -> None:
+    with pytest.raises(GaitError, match="no gait started"):
+        GaitController("gait3").references(np.zeros(3))

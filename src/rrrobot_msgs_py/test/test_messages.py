@@ -148,3 +148,25 @@ def test_shift_leading_time_moves_header_stamps_and_clock() -> None:
     assert ClockMsg.decode(shift_leading_time(ClockMsg(5).encode(), 10)).stamp_ns == 15
     with pytest.raises(CdrError):
         shift_leading_time(b"\x00\x01\x00\x00\x05", 1)
+
+
+def test_messages_encoded_together_are_the_messages_encoded_one_by_one() -> None:
+    from rrrobot_msgs_py.bulk import encode_rows
+
+    rng = np.random.default_rng(2)
+    stamps = np.array([0, 5_000_000, 1_999_999_999, 7_000_000_001], dtype=np.int64)
+    orientation, gyro = rng.normal(size=(4, 4)), rng.normal(size=(4, 3))
+    one = [conversions.imu(int(t), 0.0, 0.0, tuple(w), orientation_provided=False).encode()
+           for t, w in zip(stamps, gyro, strict=True)]
+    rows = encode_rows(conversions.imu(0, 0.0, 0.0, (0.0, 0.0, 0.0), orientation_provided=False),
+                       stamps, [None, None, gyro, None, None, None])
+    assert [r.tobytes() for r in rows] == one
+    states = [conversions.joint_state(int(t), "roll_yaw", tuple(q[:2]), tuple(q[2:]), (0.5, -0.5),
+                                      0.1, 0.2, 0.3, 0.4)
+              for t, q in zip(stamps, orientation, strict=True)]
+    positions = np.column_stack([orientation[:, :2], np.full(4, 0.1), np.full(4, 0.2)])
+    rates = np.column_stack([orientation[:, 2:], np.full(4, 0.3), np.full(4, 0.4)])
+    rows = encode_rows(states[0], stamps, [positions, rates, None])
+    assert [r.tobytes() for r in rows] == [m.encode() for m in states]
+    with pytest.raises(ValueError, match="3 float64 arrays, got 1 columns"):
+        encode_rows(states[0], stamps, [None])

@@ -3,7 +3,7 @@
 # checks they agree.
 # ruff: noqa
 # mypy: ignore-errors
-# The same equations as _generated_dynamics.py, compiled: the hot path.
+# _generated_dynamics.py's equations, compiled: the hot path.
 import numpy as np
 from math import cos, sin, tanh
 

@@ -356,7 +356,8 @@ def assumption_broken(time: float, normal: float, angle: float, clearance1: floa
     clearance = (clearance1, clearance2)
     low = min(range(2), key=lambda k: clearance[k])
     if clearance[low] <= 0.0:
-        return f"leg {low + 1} through the floor at t = {time:.3f} s (its mass {-clearance[low] * 1e3:.1f} mm below)"
+        return (f"leg {low + 1} through the floor at t = {time:.3f} s "
+                f"(its mass {-clearance[low] * 1e3:.1f} mm below)")
     return None
 
 

@@ -18,5 +18,6 @@ def test_generated_code_matches_generator() -> None:
     module = importlib.util.module_from_spec(spec)
     sys.modules["generate_dynamics"] = module
     spec.loader.exec_module(module)
-    assert module.OUTPUT.read_text() == module.generate(), (
-        "generated dynamics are stale: run tools/generate_dynamics.py --write")
+    code = module.generate()
+    for key, path in module.OUTPUTS.items():
+        assert path.read_text() == code[key], f"{path.name} is stale: run tools/generate_dynamics.py --write"

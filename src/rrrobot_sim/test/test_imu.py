@@ -121,3 +121,16 @@ def test_sensor_from_the_simulator_parameters() -> None:
     raw = sensor.read((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), None)
     assert not raw.orientation_provided and raw.specific_force is None
     np.testing.assert_allclose(raw.angular_velocity_variance, 2.4e-4 ** 2 * 100.0)
+
+
+@pytest.mark.parametrize("preset", ["ideal", "consumer"])
+def test_many_samples_at_once_are_the_samples_one_by_one(preset: str) -> None:
+    rng = np.random.default_rng(5)
+    omega, force = rng.normal(size=(300, 3)), rng.normal(size=(300, 3))
+    one, many = ImuNoise(PRESETS[preset], RATE, 11), ImuNoise(PRESETS[preset], RATE, 11)
+    rows = [one.sample(tuple(w), tuple(f)) for w, f in zip(omega, force, strict=True)]
+    gyro, accel = many.sample_many(omega[:200], force[:200])
+    gyro2, accel2 = many.sample_many(omega[200:], force[200:])  # and it goes on from there
+    np.testing.assert_array_equal(np.vstack([gyro, gyro2]), [g for g, _ in rows])
+    np.testing.assert_array_equal(np.vstack([accel, accel2]), [a for _, a in rows])
+    assert one.gyro_bias == many.gyro_bias

@@ -1,0 +1,108 @@
+"""The compiled closed loop (offline.run_compiled) against the step-by-step run
+(offline.run_offline): the same numbers, the same bags, the same stops; and the batched
+rollouts built on it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rrrobot_bags import BagWriter
+from rrrobot_bringup.config import RunConfig
+from rrrobot_bringup.offline import RunResult, run_compiled, run_offline, summary
+from rrrobot_bringup.rollouts import Rollout, run_rollouts
+
+COLUMNS = ("time", "legs", "leg_rates", "roll", "yaw", "reference", "torque", "odom", "pitch", "position")
+RUNS = {
+    "yaw": ["model:=yaw", "gait:=yaw_bracket", "cycles:=1"],
+    "roll_yaw": ["model:=roll_yaw", "gait:=gait3", "cycles:=3", "roll_damping:=1.0", "yaw_damping:=1.0"],
+    "rolling": ["model:=rolling", "gait:=gait3", "cycles:=3", "kp:=20.0", "kd:=0.4"],
+}
+
+
+def assert_same(a: RunResult, b: RunResult) -> None:
+    for name in COLUMNS:
+        x, y = getattr(a, name), getattr(b, name)
+        if x is None:
+            assert y is None, name
+            continue
+        assert x.shape == y.shape, name
+        assert np.max(np.abs(x - y), initial=0.0) <= 1e-12, name
+    assert a.stopped == b.stopped
+    assert (a.peak_friction_ratio == b.peak_friction_ratio
+            or (np.isnan(a.peak_friction_ratio) and np.isnan(b.peak_friction_ratio)))
+    assert a.friction_warnings == b.friction_warnings
+
+
+@pytest.mark.parametrize("model", sorted(RUNS))
+def test_a_whole_compiled_run_equals_the_step_by_step_run(model: str) -> None:
+    config = RunConfig.from_cli(RUNS[model], [])
+    a, b = run_offline(config, 5.0), run_compiled(config, 5.0)
+    assert_same(a, b)
+    assert np.max(np.abs(b.legs - b.legs[0])) > 0.1  # the legs moved
+
+
+@pytest.mark.parametrize("args", [
+    [*RUNS["roll_yaw"], "imu_preset:=consumer"],
+    [*RUNS["rolling"], "imu_preset:=consumer"],
+    [*RUNS["rolling"], "imu_orientation:=none", "method:=rolling"],
+])
+def test_a_compiled_run_writes_the_same_bag_byte_for_byte(args: list[str], tmp_path: Path) -> None:
+    config = RunConfig.from_cli(args, [])
+    second = "rolling" if "method:=rolling" not in args and "model:=rolling" in args else None
+    paths = []
+    for run, folder in ((run_offline, "stepwise"), (run_compiled, "compiled")):
+        (tmp_path / folder).mkdir()
+        path = tmp_path / folder / "run.mcap"
+        with BagWriter(path, run_metadata=config.flat(), chunk_size=16384) as bag:
+            run(config, 2.0, bag=bag, second_odometry=second)
+        paths.append(path)
+    assert paths[0].read_bytes() == paths[1].read_bytes()
+
+
+def test_a_compiled_run_stops_where_the_step_by_step_run_stops() -> None:
+    """A top-heavy robot started off its upright pose tips over (as in test_paper_rolling)."""
+    config = RunConfig.from_cli([*RUNS["rolling"], "hull_com_depth:=0.002", "initial_pitch:=[0.5]"], [])
+    a, b = run_offline(config, 4.0), run_compiled(config, 4.0)
+    assert b.stopped is not None and b.stopped.startswith("tip-over at t = 1.")
+    assert_same(a, b)
+
+
+def test_one_rollout_is_the_single_run() -> None:
+    config = RunConfig.from_cli(RUNS["rolling"], [])
+    [result] = run_rollouts([Rollout(config, 3.0, sample_every=10)])
+    single = run_offline(config, 3.0)
+    expected = summary(single)
+    del expected["real_time_factor"]
+    assert result.summary == expected
+    assert result.stopped is None
+    assert result.final_state[5:7] == (single.legs[-1, 0], single.legs[-1, 1])
+    np.testing.assert_array_equal(result.samples["legs"], single.legs[::10])
+
+
+def batch() -> list[Rollout]:
+    base = ["model:=roll_yaw", "gait:=gait3", "cycles:=2", "roll_damping:=1.0", "yaw_damping:=1.0"]
+    return [Rollout(RunConfig.from_cli([*base, f"amplitude:={a}", f"kp:={kp}"], []), 2.0)
+            for a in (0.5, 1.0) for kp in (10.0, 30.0)]
+
+
+def test_rollouts_in_worker_processes_equal_rollouts_here() -> None:
+    here, there = run_rollouts(batch(), workers=1), run_rollouts(batch(), workers=2)
+    assert here == there
+    assert len({r.summary["net_yaw_rad"] for r in here}) == 4  # four different runs
+
+
+def test_rollouts_on_a_local_ray_instance_equal_the_local_run() -> None:
+    pytest.importorskip("ray")
+    rollouts = batch()[:2]
+    assert run_rollouts(rollouts, ray_address="local") == run_rollouts(rollouts, workers=1)
+
+
+def test_bad_rollouts_are_refused_in_one_line() -> None:
+    config = RunConfig.from_cli([], [])
+    with pytest.raises(ValueError, match="duration must be > 0 s"):
+        Rollout(config, 0.0)
+    with pytest.raises(ValueError, match="workers must be >= 1"):
+        run_rollouts([Rollout(config, 0.1)], workers=0)
