@@ -1,11 +1,15 @@
-"""Helpers of the long-run benchmarks: a DDS domain of their own, process memory."""
+"""Helpers of the benchmarks: a DDS domain of their own, process memory, and MuJoCo driven
+by the stack's PD (the anchor of the offline speed figures)."""
 
 from __future__ import annotations
 
 import fcntl
 import os
+import time
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
+
+from rrrobot_gaits.controller import GaitController
 
 DOMAIN_LOCKS = Path(os.environ.get("TMPDIR", "/tmp")) / "rrrobot-ros-domains"
 """The same lock files as tests/conftest.py: a benchmark never shares a domain with a test."""
@@ -61,3 +65,26 @@ def process_name(pid: int) -> str:
     if "-m" in words:
         return words[words.index("-m") + 1].rsplit(".", 1)[-1]
     return os.path.basename(words[-1]) if words else str(pid)
+
+
+def mujoco_closed_loop(model: Any, data: Any, controller: GaitController, seconds: float,
+                       control_rate: float) -> float:
+    """MuJoCo driven from Python by the stack's own gait controller, as a user would write it:
+    each control period reads the legs (joints ``leg1_joint``, ``leg2_joint``), asks the PD
+    for torques, holds them on the motors (zero-order hold) for the period's ``mj_step`` calls.
+    Returns the wall seconds of the loop alone."""
+    import mujoco
+
+    legs = [model.joint(f"leg{i}_joint") for i in (1, 2)]
+    leg_q = [int(j.qposadr[0]) for j in legs]
+    leg_v = [int(j.dofadr[0]) for j in legs]
+    substeps = round(1.0 / (control_rate * model.opt.timestep))
+    start = time.perf_counter()
+    for k in range(round(seconds * control_rate)):
+        position = (float(data.qpos[leg_q[0]]), float(data.qpos[leg_q[1]]))
+        torques, _ = controller.command(k / control_rate, position,
+                                        (float(data.qvel[leg_v[0]]), float(data.qvel[leg_v[1]])))
+        data.ctrl[:] = torques
+        for _ in range(substeps):
+            mujoco.mj_step(model, data)
+    return time.perf_counter() - start

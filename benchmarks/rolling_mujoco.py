@@ -8,9 +8,10 @@ driven by the same gait controller (kp 20, kd 0.4) through the same zero-order h
 MuJoCo's contact is soft (it lets the sphere sink and slip a little, by an amount set by
 ``solref``'s time constant), so the cross-check stiffens it step by step and prints how its
 final position and attitude approach ours. Then the speed: our closed loop
-(``rrrobot simulate --no-record``) against MuJoCo's time for the same run.
+(``rrrobot simulate --no-record``'s compiled run, in this process) against MuJoCo's time for
+the same run, both driven by the PD loop of benchmarks/common.py.
 
-Target (issue 7): ours >= 50x real time. Needs MuJoCo: ``.venv/bin/pip install -r
+Target (issue 10): ours >= 200x real time. Needs MuJoCo: ``.venv/bin/pip install -r
 requirements-bench.txt``. Run: ``.venv/bin/python benchmarks/rolling_mujoco.py``.
 """
 
@@ -18,12 +19,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 
 import numpy as np
+from common import mujoco_closed_loop
 
 from rrrobot_bringup.config import RunConfig
-from rrrobot_bringup.offline import run_offline
+from rrrobot_bringup.offline import run_compiled
 from rrrobot_gaits.configure import controller as make_controller
 from rrrobot_sim import configure
 from rrrobot_sim.rolling import RollingModel, RollingParameters
@@ -102,24 +103,13 @@ def run_mujoco(cfg: RunConfig, timeconst: float, timestep: float, seconds: float
     p = ours.parameters
     model = mujoco.MjModel.from_xml_string(mjcf(p, timeconst, timestep))
     data = mujoco.MjData(model)
-    controller = make_controller(cfg.gait)
     legs0 = cfg.initial_legs()
     pitch = ours.rest_state(legs0)[3]
-    leg_q = [model.joint(f"leg{i}_joint").qposadr[0] for i in (1, 2)]
-    leg_v = [model.joint(f"leg{i}_joint").dofadr[0] for i in (1, 2)]
     data.qpos[3:7] = (math.cos(pitch / 2), 0.0, math.sin(pitch / 2), 0.0)
-    data.qpos[leg_q[0]], data.qpos[leg_q[1]] = legs0
+    for i in (1, 2):
+        data.qpos[model.joint(f"leg{i}_joint").qposadr[0]] = legs0[i - 1]
     mujoco.mj_forward(model, data)
-    substeps = round(1.0 / (CONTROL_RATE * timestep))
-    start = time.perf_counter()
-    for k in range(round(seconds * CONTROL_RATE)):
-        torques, _ = controller.command(k / CONTROL_RATE,
-                                        (float(data.qpos[leg_q[0]]), float(data.qpos[leg_q[1]])),
-                                        (float(data.qvel[leg_v[0]]), float(data.qvel[leg_v[1]])))
-        data.ctrl[:] = torques
-        for _ in range(substeps):
-            mujoco.mj_step(model, data)
-    wall = time.perf_counter() - start
+    wall = mujoco_closed_loop(model, data, make_controller(cfg.gait), seconds, CONTROL_RATE)
     return wall, np.array([data.qpos[0], data.qpos[1], *euler_zyx(*data.qpos[3:7])])
 
 
@@ -129,7 +119,8 @@ def main() -> None:
     args = parser.parse_args()
     seconds = args.seconds
     cfg = config()
-    ours = run_offline(cfg, seconds)
+    run_compiled(cfg, 1.0)  # numba's cache, once per process (benchmarks/offline_speed.py reports it)
+    ours = run_compiled(cfg, seconds)
     final = np.array([*ours.position[-1], ours.roll[-1], ours.pitch[-1], ours.yaw[-1]])
     print(f"Gait 3, rolling, {seconds:.0f} s sim, kp 20, kd 0.4, PD at {CONTROL_RATE:.0f} Hz")
     print(f"ours: x {final[0] * 1e3:+.4f} mm, y {final[1] * 1e3:+.4f} mm, roll {final[2]:+.6f}, "
@@ -149,9 +140,10 @@ def main() -> None:
         print(f"{timeconst:14.3f} {timestep * 1e3:8.2f} {np.hypot(*(theirs[:2] - final[:2])) * 1e3:11.4f} "
               f"{abs(theirs[4] - final[4]):13.2e} {wall:9.2f}")
     mujoco_wall = walls[(0.002, 1e-3)]
-    print(f"speed, {seconds:.0f} s sim at 1 kHz: ours {ours.wall_seconds:.2f} s wall "
-          f"({ours.real_time_factor:.0f}x real time), MuJoCo (timeconst 0.002) {mujoco_wall:.2f} s "
-          f"({seconds / mujoco_wall:.0f}x); ours / MuJoCo speed {mujoco_wall / ours.wall_seconds:.2f}")
+    print(f"speed, {seconds:.0f} s sim at 1 kHz: ours {ours.wall_seconds:.3f} s wall "
+          f"({ours.real_time_factor:.0f}x real time; target >= 200x), MuJoCo (timeconst 0.002) "
+          f"{mujoco_wall:.2f} s ({seconds / mujoco_wall:.0f}x); ours / MuJoCo speed "
+          f"{mujoco_wall / ours.wall_seconds:.1f}")
 
 
 if __name__ == "__main__":

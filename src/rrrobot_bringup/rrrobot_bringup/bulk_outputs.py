@@ -147,8 +147,10 @@ def run_outputs(config: RunConfig, trajectory: Trajectory, *, with_messages: boo
     odometry = config.make_odometry()
     odom_params = config.odometry
     frames = (odom_params["odom_frame"], odom_params["base_frame"])
-    limiter = RateLimiter(odom_params["publish_rate"])
-    published = np.array([limiter.accept(int(t)) for t in s.time_ns.tolist()], dtype=bool)
+    published = np.zeros(count, dtype=bool)
+    if with_messages:
+        limiter = RateLimiter(odom_params["publish_rate"])
+        published[:] = [limiter.accept(t) for t in s.time_ns.tolist()]
     odom_rows: NDArray[np.uint8] | None = None
     imu_samples: list[ImuSample] | None = None
     if odometry.method == "unicycle" and sample.orientation is not None:
