@@ -6,10 +6,10 @@ Rows (wall seconds, real-time factor, speed relative to the MuJoCo anchors):
 
 - ``rrrobot simulate`` from the shell, as issue 10 states it: with the MCAP bag written, and
   with ``--no-record``: process start, imports, the numba cache, the run, the bag;
-- in this process: ``offline.run_compiled`` with and without the bag;
+- in this process: ``offline.run_offline`` (compiled) with and without the bag;
 - the core loop alone: ``closed_loop.simulate`` (the gait's reference for the run, then the
   compiled closed loop: PD, zero-order hold, drive, RK4 with adaptive substeps);
-- the step-by-step Python run (``offline.run_offline``), the readable reference;
+- the step-by-step Python run (``offline.run_offline(stepwise=True)``), the readable reference;
 - MuJoCo (``pip install -r requirements-bench.txt``), the same point masses as MJCF, RK4 at
   1 ms: (a) driven from Python by the same gait controller (benchmarks/common.py), no bag;
   (b) native: ``mujoco.rollout`` with the PD as MuJoCo position actuators (kp, kd, the
@@ -36,7 +36,7 @@ from common import mujoco_closed_loop
 from rrrobot_bags import BagWriter
 from rrrobot_bringup import closed_loop
 from rrrobot_bringup.config import RunConfig
-from rrrobot_bringup.offline import default_duration, run_compiled, run_offline
+from rrrobot_bringup.offline import default_duration, run_offline
 from rrrobot_gaits.configure import controller as make_controller
 from rrrobot_sim.parameters import RobotParameters
 
@@ -177,14 +177,19 @@ def main() -> None:
         rows.append(("shell: rrrobot simulate --no-record", shell("--no-record"), ""))
         start = time.perf_counter()
         with BagWriter(Path(tmp) / "in-process.mcap", run_metadata=cfg.flat()) as bag:
-            ours = run_compiled(cfg, seconds, bag=bag)
-        rows.append(("run_compiled + bag", time.perf_counter() - start, ""))
-        rows.append(("run_compiled, no bag", run_compiled(cfg, seconds).wall_seconds, ""))
+            ours = run_offline(cfg, seconds, bag=bag)
+        rows.append(("run_offline + bag (first call)", time.perf_counter() - start, ""))
+        start = time.perf_counter()
+        with BagWriter(Path(tmp) / "again.mcap", run_metadata=cfg.flat()) as bag:
+            run_offline(cfg, seconds, bag=bag)
+        rows.append(("run_offline + bag", time.perf_counter() - start, ""))
+        rows.append(("run_offline, no bag", run_offline(cfg, seconds).wall_seconds, ""))
     start = time.perf_counter()
     closed_loop.simulate(cfg, seconds)
     core = time.perf_counter() - start
     rows.append(("core loop (closed_loop.simulate)", core, ""))
-    rows.append(("step by step (run_offline)", run_offline(cfg, seconds).wall_seconds, ""))
+    rows.append(("step by step (run_offline(stepwise=True))",
+                 run_offline(cfg, seconds, stepwise=True).wall_seconds, ""))
     anchors: dict[str, float] = {}
     try:
         wall, roll, yaw = run_mujoco_python(cfg, seconds)

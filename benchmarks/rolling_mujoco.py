@@ -24,7 +24,7 @@ import numpy as np
 from common import mujoco_closed_loop
 
 from rrrobot_bringup.config import RunConfig
-from rrrobot_bringup.offline import run_compiled
+from rrrobot_bringup.offline import run_offline
 from rrrobot_gaits.configure import controller as make_controller
 from rrrobot_sim import configure
 from rrrobot_sim.rolling import RollingModel, RollingParameters
@@ -119,8 +119,8 @@ def main() -> None:
     args = parser.parse_args()
     seconds = args.seconds
     cfg = config()
-    run_compiled(cfg, 1.0)  # numba's cache, once per process (benchmarks/offline_speed.py reports it)
-    ours = run_compiled(cfg, seconds)
+    run_offline(cfg, 1.0)  # numba's cache, once per process (benchmarks/offline_speed.py reports it)
+    ours = run_offline(cfg, seconds)
     final = np.array([*ours.position[-1], ours.roll[-1], ours.pitch[-1], ours.yaw[-1]])
     print(f"Gait 3, rolling, {seconds:.0f} s sim, kp 20, kd 0.4, PD at {CONTROL_RATE:.0f} Hz")
     print(f"ours: x {final[0] * 1e3:+.4f} mm, y {final[1] * 1e3:+.4f} mm, roll {final[2]:+.6f}, "

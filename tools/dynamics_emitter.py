@@ -10,8 +10,11 @@ updated in place and the parameters a float64 array), so that one compiled close
 
 from __future__ import annotations
 
+import argparse
+import pathlib
 import re
-from collections.abc import Callable, Sequence
+import sys
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import sympy as sp
@@ -152,3 +155,26 @@ def emit_rk4(name: str, model: Integrand, *, numba: bool, indent: str = "",
 
 def numba_header() -> list[str]:
     return ["from math import cos, sin, tanh", "", "from numba import njit"]
+
+
+def generator_main(description: str, generate: Callable[[], Mapping[str, str]],
+                   outputs: Mapping[str, pathlib.Path], script: str) -> int:
+    """The generators' command line: print the Python module, ``--write`` every output,
+    ``--check`` that the committed ones are what the generator makes now."""
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--check", action="store_true", help="fail if the committed files differ")
+    parser.add_argument("--write", action="store_true", help="write the generated modules")
+    args = parser.parse_args()
+    code = generate()
+    if args.check:
+        stale = [str(path) for key, path in outputs.items()
+                 if not path.exists() or path.read_text() != code[key]]
+        for path in stale:
+            print(f"{path} is stale: run {script} --write", file=sys.stderr)
+        return 1 if stale else 0
+    if args.write:
+        for key, path in outputs.items():
+            path.write_text(code[key])
+    else:
+        sys.stdout.write(code["python"])
+    return 0

@@ -1,20 +1,25 @@
 #!/usr/bin/env python3
-"""Emit Python code for the RRRobot yaw and roll-yaw equations of motion derived with SymPy.
+"""Emit the RRRobot yaw and roll-yaw equations of motion derived with SymPy.
 
 The derivation itself (kinetic energy of the point masses, Lagrange's equations
 M(q) q_ddot + h(q, q_dot) = Q) lives in ``rrrobot_sim.derive.fixed_base``, shared with the
-controllability analysis. The emitted module holds, per model,
-``mass_matrix`` (row-major tuple) and ``bias`` (the vector h), as straight-line float
-code after common-subexpression elimination, because the integrator calls them hundreds of
-thousands of times per run and NumPy's per-call overhead would dominate.
+controllability analysis. Two modules come out of it through the emitter shared with
+tools/generate_rolling.py (tools/dynamics_emitter.py):
 
-Usage: ``python tools/generate_dynamics.py > src/rrrobot_sim/rrrobot_sim/_generated_dynamics.py``
-(``--check`` compares instead of printing; the test suite runs the same comparison).
+- ``_generated_dynamics.py``: per model ``mass_matrix`` (row-major tuple) and ``bias`` (the
+  vector h), the acceleration with hoisted parameter constants and the unrolled RK4 with the
+  legs driven, as straight-line float code after common-subexpression elimination: the
+  readable reference;
+- ``_generated_dynamics_numba.py``: the same acceleration and RK4 under ``njit(cache=True)``,
+  the constants in a ``parameters`` array and the state an array updated in place: what the
+  simulator and the compiled closed loop step with.
+
+Usage: ``python tools/generate_dynamics.py --write`` (``--check`` compares; the test suite
+runs the same comparison).
 """
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 
@@ -25,6 +30,7 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from dynamics_emitter import (
     NUMBA_DECORATOR,
     Integrand,
+    generator_main,
     numba_header,
     parameter_lines,
     straight_line,
@@ -277,23 +283,7 @@ def generate() -> dict[str, str]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="fail if the committed files differ")
-    parser.add_argument("--write", action="store_true", help="write the generated modules")
-    args = parser.parse_args()
-    code = generate()
-    if args.check:
-        stale = [str(path) for key, path in OUTPUTS.items()
-                 if not path.exists() or path.read_text() != code[key]]
-        for path in stale:
-            print(f"{path} is stale: run tools/generate_dynamics.py --write", file=sys.stderr)
-        return 1 if stale else 0
-    if args.write:
-        for key, path in OUTPUTS.items():
-            path.write_text(code[key])
-    else:
-        sys.stdout.write(code["python"])
-    return 0
+    return generator_main(__doc__.splitlines()[0], generate, OUTPUTS, "tools/generate_dynamics.py")
 
 
 if __name__ == "__main__":

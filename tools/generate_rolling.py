@@ -19,7 +19,6 @@ runs the same comparison).
 
 from __future__ import annotations
 
-import argparse
 import pathlib
 import sys
 
@@ -33,6 +32,7 @@ from dynamics_emitter import (  # noqa: E402
     NUMBA_DECORATOR,
     Integrand,
     emit_rk4,
+    generator_main,
     numba_header,
     parameter_lines,
 )
@@ -185,23 +185,7 @@ def generate() -> dict[str, str]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--check", action="store_true", help="fail if the committed files differ")
-    parser.add_argument("--write", action="store_true", help="write the generated modules")
-    args = parser.parse_args()
-    code = generate()
-    if args.check:
-        stale = [str(path) for key, path in OUTPUTS.items()
-                 if not path.exists() or path.read_text() != code[key]]
-        for path in stale:
-            print(f"{path} is stale: run tools/generate_rolling.py --write", file=sys.stderr)
-        return 1 if stale else 0
-    if args.write:
-        for key, path in OUTPUTS.items():
-            path.write_text(code[key])
-    else:
-        sys.stdout.write(code["python"])
-    return 0
+    return generator_main(__doc__.splitlines()[0], generate, OUTPUTS, "tools/generate_rolling.py")
 
 
 if __name__ == "__main__":

@@ -75,7 +75,7 @@ def _second_odometry(args: argparse.Namespace, config) -> str | None:  # type: i
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from rrrobot_bringup.offline import default_duration, format_summary, run_compiled, summary
+    from rrrobot_bringup.offline import default_duration, format_summary, run_offline, summary
     from rrrobot_bringup.progress import ProgressBar
 
     if args.from_bag and args.duration is None:
@@ -94,11 +94,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     bar = ProgressBar("simulate", enabled=not args.quiet)
     if output is not None:
         with _bag_writer(args, output, _run_metadata(config, "simulate")) as bag:
-            result = run_compiled(config, duration, bag=bag, progress=bar.update,
+            result = run_offline(config, duration, bag=bag, progress=bar.update,
                                   second_odometry=second)
         output = bag.path
     else:
-        result = run_compiled(config, duration, progress=bar.update, second_odometry=second)
+        result = run_offline(config, duration, progress=bar.update, second_odometry=second)
     bar.close()
     print(f"rrrobot simulate: {config.gait['gait']} on {config.simulator['model']}, "
           f"{duration:.2f} s of sim time")

@@ -1,7 +1,7 @@
 """The whole closed loop of a run whose control is a function of time only, compiled.
 
-``rrrobot_bringup.offline.run_offline`` steps the cores in Python, one lockstep period at a
-time: the gait controller's PD on the reference, :meth:`rrrobot_sim.simulation.Simulation.advance`
+``rrrobot_bringup.offline.run_offline(stepwise=True)`` steps the cores in Python, one lockstep
+period at a time: the gait controller's PD on the reference, :meth:`rrrobot_sim.simulation.Simulation.advance`
 holding the command (zero-order hold) in RK4 steps split by
 :data:`~rrrobot_sim.simulation.MAX_ANGLE_PER_STEP`, the drive's limit, and for the rolling
 model the observation and contact checks after every hold. When the reference depends on time
@@ -30,8 +30,8 @@ from rrrobot_sim.rolling import RollingModel
 from rrrobot_sim.simulation import (
     MAX_ANGLE_PER_STEP,
     MAX_RATE,
-    MODEL_INDEX,
     MAX_SUBSTEP_FACTOR,
+    MODEL_INDEX,
     NANOSECONDS,
     DivergenceError,
 )

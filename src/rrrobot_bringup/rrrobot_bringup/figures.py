@@ -21,7 +21,7 @@ import numpy as np
 from rrrobot_bringup.analysis_figures import analysis_figures
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.figures_rolling import DAMPING_CASES, ROLLING_GAITS, make_rolling_figures
-from rrrobot_bringup.offline import RunResult, default_duration, run_compiled
+from rrrobot_bringup.offline import RunResult, default_duration, run_offline
 from rrrobot_bringup.plots import plot_run, save_figure
 from rrrobot_gaits.gaits import make_gait
 from rrrobot_sim.models import Model
@@ -43,7 +43,7 @@ TABLE_RUNS = (
 def closed_loop(gait: str, model: str, cycles: int, damping: float, settle: float = 1.0) -> RunResult:
     config = RunConfig.from_cli([], [], {"gait": gait, "model": model, "cycles": cycles,
                                          "roll_damping": damping, "yaw_damping": damping})
-    return run_compiled(config, default_duration(config, settle))
+    return run_offline(config, default_duration(config, settle))
 
 
 def perfect_tracking_net(gait: str, model: str, cycles: int) -> tuple[float, float]:

@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from rrrobot_bringup.config import RunConfig
-from rrrobot_bringup.offline import RunResult, default_duration, run_compiled
+from rrrobot_bringup.offline import RunResult, default_duration, run_offline
 from rrrobot_bringup.plots import save_figure
 from rrrobot_gaits.configure import controller as make_controller
 
@@ -45,7 +45,7 @@ def rolling_config(gait: str, cycles: int, damping: tuple[float, float, float]) 
 def rolling_run(gait: str, cycles: int, damping: tuple[float, float, float],
                 settle: float = 1.0) -> RunResult:
     config = rolling_config(gait, cycles, damping)
-    return run_compiled(config, default_duration(config, settle))
+    return run_offline(config, default_duration(config, settle))
 
 
 @dataclass(frozen=True)

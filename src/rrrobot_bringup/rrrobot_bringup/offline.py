@@ -113,21 +113,36 @@ def run_offline(
     bag: BagWriter | None = None,
     progress: Progress | None = None,
     second_odometry: str | None = None,
+    stepwise: bool = False,
 ) -> RunResult:
-    """Simulate ``duration`` sim seconds step by step in Python; write every message to
-    ``bag`` if given (the readable reference of :func:`run_compiled`, and the loop for a
-    control that reads the state).
+    """Simulate ``duration`` sim seconds; write every message to ``bag`` if given.
+
+    The gait's reference depends on time only, so by default the closed loop runs in one
+    compiled call (:func:`rrrobot_bringup.closed_loop.simulate`), then the sensors, odometry
+    and messages of every sample are made at once (:func:`result_of`). ``stepwise`` steps
+    the cores in Python one lockstep period at a time instead, as the nodes do: the readable
+    reference (the tests hold both to the same numbers and bags), and the loop to build on
+    for a control that reads the state.
 
     ``second_odometry`` (a method) runs a second odometry beside the first, on
     ``names.SECOND_ODOM[method]``, with the same parameters otherwise.
     """
+    wall_start = time.perf_counter()
+    if not stepwise:
+        from rrrobot_bringup import closed_loop
+
+        trajectory = closed_loop.simulate(config, duration)
+        result = result_of(config, trajectory, bag=bag, second_odometry=second_odometry,
+                           wall_start=wall_start)
+        if progress is not None:
+            progress(float(result.time[-1]), duration)
+        return result
     simulation = sim_configure.simulation(config.simulator, config.initial_legs())
     controller = gait_configure.controller(config.gait)
     step_ns = config.step_ns
     steps = round(duration * NANOSECONDS / step_ns)
     state: SimulationState = simulation.state
     outputs = _Outputs(config, steps + 1, state.position is not None, bag, second_odometry)
-    wall_start = time.perf_counter()
     stopped: str | None = None
     report_every = max(1, steps // 100)
     for k in range(steps + 1):
@@ -148,32 +163,11 @@ def run_offline(
                           watch.friction_warnings if watch else 0)
 
 
-def run_compiled(
-    config: RunConfig,
-    duration: float,
-    *,
-    bag: BagWriter | None = None,
-    progress: Progress | None = None,
-    second_odometry: str | None = None,
-) -> RunResult:
-    """:func:`run_offline`'s run with the closed loop in one compiled call
-    (:func:`rrrobot_bringup.closed_loop.simulate`: the gait's reference depends on time
-    only), then the sensors, the odometry and the messages of every sample."""
-    from rrrobot_bringup import closed_loop
-
-    wall_start = time.perf_counter()
-    trajectory = closed_loop.simulate(config, duration)
-    result = result_of(config, trajectory, bag=bag, second_odometry=second_odometry, wall_start=wall_start)
-    if progress is not None:
-        progress(float(result.time[-1]), duration)
-    return result
-
-
 def result_of(config: RunConfig, trajectory: Trajectory, *, bag: BagWriter | None = None,
               second_odometry: str | None = None, wall_start: float | None = None) -> RunResult:
     """The RunResult of a compiled run's trajectory: each sample's sensors, odometry and
-    messages (into ``bag`` if given), as :func:`run_offline` makes them; ``wall_start`` is
-    the perf_counter time the run began (default: now)."""
+    messages (into ``bag`` if given), as :func:`run_offline` makes them step by step;
+    ``wall_start`` is the perf_counter time the run began (default: now)."""
     from rrrobot_bringup import bulk_outputs
 
     start = time.perf_counter() if wall_start is None else wall_start

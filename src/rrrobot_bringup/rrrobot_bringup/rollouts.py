@@ -3,7 +3,7 @@ cluster.
 
 Each :class:`Rollout` is a whole :class:`~rrrobot_bringup.config.RunConfig` (gait and its
 parameters, PD gains, body parameters, initial legs and pitch: every run parameter) and a
-duration; its run is :func:`rrrobot_bringup.offline.run_compiled`'s, so a single rollout
+duration; its run is :func:`rrrobot_bringup.offline.run_offline`'s, so a single rollout
 equals ``rrrobot simulate`` of the same parameters. Rollouts go to worker processes (the
 compiled loop holds the interpreter lock, so threads would not run side by side), in order;
 the results come back in the rollouts' order. With ``ray_address`` the same rollouts go to

@@ -1,6 +1,6 @@
-"""The compiled closed loop (offline.run_compiled) against the step-by-step run
-(offline.run_offline): the same numbers, the same bags, the same stops; and the batched
-rollouts built on it."""
+"""The compiled closed loop (offline.run_offline) against the step-by-step run
+(offline.run_offline(stepwise=True)): the same numbers, the same bags, the same stops; and the
+batched rollouts built on it."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pytest
 
 from rrrobot_bags import BagWriter
 from rrrobot_bringup.config import RunConfig
-from rrrobot_bringup.offline import RunResult, run_compiled, run_offline, summary
+from rrrobot_bringup.offline import RunResult, run_offline, summary
 from rrrobot_bringup.rollouts import Rollout, run_rollouts
 
 COLUMNS = ("time", "legs", "leg_rates", "roll", "yaw", "reference", "torque", "odom", "pitch", "position")
@@ -39,7 +39,7 @@ def assert_same(a: RunResult, b: RunResult) -> None:
 @pytest.mark.parametrize("model", sorted(RUNS))
 def test_a_whole_compiled_run_equals_the_step_by_step_run(model: str) -> None:
     config = RunConfig.from_cli(RUNS[model], [])
-    a, b = run_offline(config, 5.0), run_compiled(config, 5.0)
+    a, b = run_offline(config, 5.0, stepwise=True), run_offline(config, 5.0)
     assert_same(a, b)
     assert np.max(np.abs(b.legs - b.legs[0])) > 0.1  # the legs moved
 
@@ -53,11 +53,11 @@ def test_a_compiled_run_writes_the_same_bag_byte_for_byte(args: list[str], tmp_p
     config = RunConfig.from_cli(args, [])
     second = "rolling" if "method:=rolling" not in args and "model:=rolling" in args else None
     paths = []
-    for run, folder in ((run_offline, "stepwise"), (run_compiled, "compiled")):
-        (tmp_path / folder).mkdir()
-        path = tmp_path / folder / "run.mcap"
+    for stepwise in (True, False):
+        (tmp_path / str(stepwise)).mkdir()
+        path = tmp_path / str(stepwise) / "run.mcap"
         with BagWriter(path, run_metadata=config.flat(), chunk_size=16384) as bag:
-            run(config, 2.0, bag=bag, second_odometry=second)
+            run_offline(config, 2.0, bag=bag, second_odometry=second, stepwise=stepwise)
         paths.append(path)
     assert paths[0].read_bytes() == paths[1].read_bytes()
 
@@ -65,7 +65,7 @@ def test_a_compiled_run_writes_the_same_bag_byte_for_byte(args: list[str], tmp_p
 def test_a_compiled_run_stops_where_the_step_by_step_run_stops() -> None:
     """A top-heavy robot started off its upright pose tips over (as in test_paper_rolling)."""
     config = RunConfig.from_cli([*RUNS["rolling"], "hull_com_depth:=0.002", "initial_pitch:=[0.5]"], [])
-    a, b = run_offline(config, 4.0), run_compiled(config, 4.0)
+    a, b = run_offline(config, 4.0, stepwise=True), run_offline(config, 4.0)
     assert b.stopped is not None and b.stopped.startswith("tip-over at t = 1.")
     assert_same(a, b)
 
@@ -73,7 +73,7 @@ def test_a_compiled_run_stops_where_the_step_by_step_run_stops() -> None:
 def test_one_rollout_is_the_single_run() -> None:
     config = RunConfig.from_cli(RUNS["rolling"], [])
     [result] = run_rollouts([Rollout(config, 3.0, sample_every=10)])
-    single = run_offline(config, 3.0)
+    single = run_offline(config, 3.0, stepwise=True)
     expected = summary(single)
     del expected["real_time_factor"]
     assert result.summary == expected

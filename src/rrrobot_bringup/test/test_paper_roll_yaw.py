@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from rrrobot_bringup.config import RunConfig
-from rrrobot_bringup.offline import default_duration, run_compiled, summary
+from rrrobot_bringup.offline import default_duration, run_offline, summary
 
 
 def run(gait: str, cycles: int, model: str = "roll_yaw", **extra: float):  # type: ignore[no-untyped-def]
     config = RunConfig.from_cli([], [], {"gait": gait, "cycles": cycles, "model": model, **extra})
-    return run_compiled(config, default_duration(config, 1.0))
+    return run_offline(config, default_duration(config, 1.0))
 
 
 def test_gait1_prime_is_the_exact_mirror_of_gait1() -> None:

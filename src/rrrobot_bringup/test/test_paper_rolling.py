@@ -10,13 +10,13 @@ import pytest
 
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.figures_rolling import ROLLING_GAINS
-from rrrobot_bringup.offline import RunResult, default_duration, run_compiled, summary
+from rrrobot_bringup.offline import RunResult, default_duration, run_offline, summary
 
 
 def run(gait: str, cycles: int, **values: float | str | int | list[float]) -> RunResult:
     config = RunConfig.from_cli([], [], {"model": "rolling", "gait": gait, "cycles": cycles,
                                          **ROLLING_GAINS, **values})
-    return run_compiled(config, default_duration(config, 0.5))
+    return run_offline(config, default_duration(config, 0.5))
 
 
 def test_mirror_y_gait1_and_gait1_prime() -> None:
