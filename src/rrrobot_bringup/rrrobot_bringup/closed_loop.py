@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from rrrobot_bringup.config import RunConfig
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits import pd
+from rrrobot_msgs_py.numba_cache import drop_stale
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import kernels, rolling
 from rrrobot_sim import simulation as simulation_module
@@ -45,6 +46,7 @@ RATE_LIMIT = 3
 ASSUMPTION = 4
 """The rolling model's contact assumptions broke at the returned sample."""
 
+drop_stale(__file__, [*kernels.COMPILED_SOURCES, kernels.__file__, pd.__file__])
 _pd_torque = njit(cache=True)(pd.pd_torque)
 
 

@@ -10,7 +10,9 @@ from numpy.typing import NDArray
 
 from rrrobot_estimator import unicycle
 from rrrobot_estimator.unicycle import UnicycleOdometry
+from rrrobot_msgs_py.numba_cache import drop_stale
 
+drop_stale(__file__, [unicycle.__file__])
 _step = njit(cache=True)(unicycle.unicycle_step)
 _velocity = njit(cache=True)(unicycle.unicycle_velocity)
 

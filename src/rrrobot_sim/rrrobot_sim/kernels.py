@@ -10,15 +10,22 @@ The closed loop of a whole run (``rrrobot_bringup.closed_loop``) is built on the
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from rrrobot_sim import actuator, rolling
+from rrrobot_msgs_py.numba_cache import drop_stale
+from rrrobot_sim import _generated_dynamics_numba, _generated_rolling_numba, actuator, rolling, simulation
 from rrrobot_sim._generated_dynamics_numba import roll_yaw_rk4_steps, yaw_rk4_steps
 from rrrobot_sim._generated_rolling_numba import rolling_observation, rolling_rk4_steps
 from rrrobot_sim.simulation import MODEL_INDEX
+
+COMPILED_SOURCES = [Path(m.__file__ or "") for m in (_generated_dynamics_numba, _generated_rolling_numba,
+                                                     actuator, rolling, simulation)]
+"""What this module's kernels are compiled from besides it (rrrobot_msgs_py.numba_cache)."""
+drop_stale(__file__, COMPILED_SOURCES)
 
 ROLLING = MODEL_INDEX["rolling"]
 

@@ -150,11 +150,9 @@ class Simulation:
         self.drive = drive or LegDrive()
         self.initial_legs = (float(initial_legs[0]), float(initial_legs[1]))
         self._kernel: Any = None
-        if model.compiled:
-            from rrrobot_sim.kernels import rk4_steps  # numba loads its cache here, once
-
-            self._kernel = rk4_steps
         self.reset()
+        if model.compiled:
+            self._load_kernel()
 
     @property
     def torque_limit(self) -> float:
@@ -171,14 +169,21 @@ class Simulation:
             if isinstance(model, RollingModel):
                 self._watch = ContactWatch(model)
             if model.compiled and self._kernel is None:
-                from rrrobot_sim.kernels import rk4_steps
-
-                self._kernel = rk4_steps
+                self._load_kernel()
         if physics_rate is not None:
             _check_rate(physics_rate)
             self.physics_rate = float(physics_rate)
         if drive is not None:
             self.drive = drive
+
+    def _load_kernel(self) -> None:
+        """Import the compiled RK4 and have numba load it now (from its cache, or compiling it
+        once per machine), not in the first step: zero steps on a copy of the state."""
+        from rrrobot_sim.kernels import rk4_steps
+
+        self._kernel = rk4_steps
+        rk4_steps(MODEL_INDEX[self.model.name], np.array(self._x, dtype=np.float64), 0.0, 0.0, 1.0, 0,
+                  1.0, 1.0, 0.0, 0.0, 1.0, self.model.kernel_parameters)
 
     def reset(self, *, keep_time: bool = False) -> None:
         """Back to rest at the initial pose; time restarts at zero unless ``keep_time``."""

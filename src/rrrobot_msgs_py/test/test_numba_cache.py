@@ -1,0 +1,31 @@
+"""numba's cache is dropped when a source a compiled module depends on changes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from rrrobot_msgs_py.numba_cache import drop_stale
+
+
+def test_a_changed_dependency_drops_the_dependents_cache(tmp_path: Path) -> None:
+    module, dependency = tmp_path / "kernels.py", tmp_path / "model.py"
+    module.write_text("# calls model\n")
+    dependency.write_text("x = 1\n")
+    cache = tmp_path / "__pycache__"
+    cache.mkdir()
+
+    def compiled() -> list[str]:  # what numba would have written for kernels.py
+        for name in ("kernels.step-3.py311.nbi", "kernels.step-3.py311.1.nbc"):
+            (cache / name).write_text("code")
+        return sorted(p.name for p in cache.glob("kernels.*.nb?"))
+
+    drop_stale(str(module), [dependency])  # first use: nothing to trust yet
+    kept = compiled()
+    drop_stale(str(module), [dependency])
+    assert sorted(p.name for p in cache.glob("kernels.*.nb?")) == kept  # unchanged sources: kept
+    dependency.write_text("x = 2\n")
+    drop_stale(str(module), [dependency])
+    assert not list(cache.glob("kernels.*.nb?"))  # changed: dropped
+    compiled()
+    drop_stale(str(module), [dependency])
+    assert len(list(cache.glob("kernels.*.nb?"))) == 2
