@@ -7,7 +7,7 @@ the message records of a whole batch are laid out with numpy (every message of a
 the same size), cut into chunks where the writer would cut them (after the message that takes
 the open chunk past ``chunk_size``), and handed to the writer's own chunk builder, which then
 compresses, indexes and summarizes them as usual. The writer's builder and statistics are
-private attributes of ``mcap`` (pinned in requirements.txt); tests/test_bulk_bags.py checks
+private attributes of ``mcap`` (pinned in requirements.txt); src/rrrobot_bags/test/test_bag.py checks
 that a bulk bag is the same file as the one written message by message.
 """
 
