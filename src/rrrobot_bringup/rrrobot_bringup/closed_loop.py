@@ -204,22 +204,17 @@ def simulate(config: RunConfig, duration: float) -> Trajectory:
         1.0 / simulation.physics_rate, model.parameters.leg_inertia, model.kernel_parameters,
         states, commands, efforts, specific_forces, friction_ratios, broken)
     stopped = None
-    if outcome != FINISHED:
-        time_ns_stop = int(time_ns[sample])
-        if outcome == ASSUMPTION:
-            stopped = rolling.assumption_broken(time_ns_stop / NANOSECONDS, *broken.tolist())
-        else:
-            # A divergence after the hold from ``sample``: Simulation.advance's words.
-            tipping = simulation_module.tipping_over(model, states[sample], time_ns_stop)
-            if tipping is None:
-                raise DivergenceError(
-                    simulation_module.too_fast(value, time_ns_stop) if outcome == TOO_FAST
-                    else simulation_module.rate_limit(value, time_ns_stop) if outcome == RATE_LIMIT
-                    else simulation_module.not_finite(time_ns_stop))
-            stopped = tipping
-            samples = sample + 1
-        if outcome == ASSUMPTION:
-            samples = sample
+    if outcome == ASSUMPTION:  # broken by the hold that led to ``sample``: the run ends before it
+        stopped = rolling.assumption_broken(int(time_ns[sample]) / NANOSECONDS, *broken.tolist())
+        samples = sample
+    elif outcome != FINISHED:  # the hold from ``sample`` diverged: Simulation.advance's words
+        at = int(time_ns[sample])
+        stopped = simulation_module.tipping_over(model, states[sample], at)
+        if stopped is None:
+            raise DivergenceError(simulation_module.too_fast(value, at) if outcome == TOO_FAST
+                                  else simulation_module.rate_limit(value, at) if outcome == RATE_LIMIT
+                                  else simulation_module.not_finite(at))
+        samples = sample + 1
     return Trajectory(model=model, time_ns=time_ns[:samples], states=states[:samples],
                       commands=commands[:samples], efforts=efforts[:samples],
                       reference=reference[:samples],
