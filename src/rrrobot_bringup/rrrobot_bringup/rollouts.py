@@ -6,8 +6,9 @@ parameters, PD gains, body parameters, initial legs and pitch: every run paramet
 duration; its run is :func:`rrrobot_bringup.offline.run_offline`'s, so a single rollout
 equals ``rrrobot simulate`` of the same parameters. Rollouts go to worker processes (the
 compiled loop holds the interpreter lock, so threads would not run side by side), in order;
-the results come back in the rollouts' order. With ``ray_address`` the same rollouts go to
-a Ray cluster (``ray.init(address=...)``; install the optional ``ray`` extra).
+the results come back in the rollouts' order; the processes stay for the next call. With
+``ray_address`` the same rollouts go to a Ray cluster (``ray.init(address=...)``; install the
+optional ``ray`` extra).
 
 Example::
 
@@ -22,6 +23,7 @@ Example::
 
 from __future__ import annotations
 
+import atexit
 import os
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -126,10 +128,34 @@ def run_rollouts(rollouts: Sequence[Rollout], *, workers: int | None = None,
     count = min(count, len(rollouts))
     if count == 1:
         return _run_chunk(rollouts)
+    first: list[RolloutResult] = []
+    if count not in _POOLS:
+        # One rollout here first: the workers are forked from this process and so start with
+        # the compiled kernels loaded, instead of each loading them (about 0.5 s).
+        first, rollouts = [run_rollout(rollouts[0])], rollouts[1:]
     # Several chunks per worker, so that uneven rollouts still keep every worker busy.
     chunks = _chunks(rollouts, 4 * count)
-    with ProcessPoolExecutor(max_workers=count) as pool:
-        return [result for chunk in pool.map(_run_chunk, chunks) for result in chunk]
+    return first + [result for chunk in _pool(count).map(_run_chunk, chunks) for result in chunk]
+
+
+_POOLS: dict[int, ProcessPoolExecutor] = {}
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    """The worker processes, kept for the next call: an optimizer runs batch after batch,
+    and starting the processes (about 0.1 s) would dominate small batches."""
+    pool = _POOLS.get(workers)
+    if pool is None:
+        pool = _POOLS[workers] = ProcessPoolExecutor(max_workers=workers)
+        if len(_POOLS) == 1:
+            atexit.register(_shutdown)
+    return pool
+
+
+def _shutdown() -> None:
+    for pool in _POOLS.values():
+        pool.shutdown(cancel_futures=True)
+    _POOLS.clear()
 
 
 def _run_on_ray(rollouts: list[Rollout], address: str) -> list[RolloutResult]:
