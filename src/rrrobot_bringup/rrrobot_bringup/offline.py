@@ -4,6 +4,10 @@ Each lockstep step does what the nodes do, in the same order: the simulator publ
 state at t_k (``/clock``, ``joint_states``, ``imu``), the odometry integrates the IMU sample
 into ``odom``, the gait controller answers with ``joint_commands`` stamped t_k (and its
 ``gait_reference``), and the simulator holds that torque until t_k+1.
+
+:func:`run_offline` runs that loop compiled (``rrrobot_bringup.closed_loop``, then every
+sample's sensors and messages at once: ``rrrobot_bringup.bulk_outputs``) or, with
+``stepwise``, step by step through the same cores as the nodes: the same numbers either way.
 """
 
 from __future__ import annotations
