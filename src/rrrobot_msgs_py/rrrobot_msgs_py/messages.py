@@ -51,6 +51,14 @@ class JointStateMsg:
             len(self.position), *self.position, len(self.velocity), *self.velocity,
             len(self.effort), *self.effort)))
 
+    def write(self, w: CdrWriter) -> None:
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.string_sequence(self.name)
+        w.float64_sequence(self.position)
+        w.float64_sequence(self.velocity)
+        w.float64_sequence(self.effort)
+
     @classmethod
     def decode(cls, data: bytes | memoryview) -> JointStateMsg:
         if isinstance(data, bytes) and data.startswith(_LITTLE_ENDIAN):
@@ -211,6 +219,16 @@ class ImuMsg:
             *self.angular_velocity, *self.angular_velocity_covariance, *self.linear_acceleration,
             *self.linear_acceleration_covariance)
 
+    def write(self, w: CdrWriter) -> None:
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.float64_array(self.orientation)
+        w.float64_array(self.orientation_covariance)
+        w.float64_array(self.angular_velocity)
+        w.float64_array(self.angular_velocity_covariance)
+        w.float64_array(self.linear_acceleration)
+        w.float64_array(self.linear_acceleration_covariance)
+
     @classmethod
     def decode(cls, data: bytes | memoryview) -> ImuMsg:
         known = _IMU_LAYOUT.decode(data)
@@ -251,6 +269,17 @@ class OdometryMsg:
             self.stamp_ns, (self.frame_id, self.child_frame_id), *self.position, *self.orientation,
             *self.pose_covariance, *self.linear, *self.angular, *self.twist_covariance)
 
+    def write(self, w: CdrWriter) -> None:
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        w.string(self.child_frame_id)
+        w.float64_array(self.position)
+        w.float64_array(self.orientation)
+        w.float64_array(self.pose_covariance)
+        w.float64_array(self.linear)
+        w.float64_array(self.angular)
+        w.float64_array(self.twist_covariance)
+
     @classmethod
     def decode(cls, data: bytes | memoryview) -> OdometryMsg:
         known = _ODOMETRY_LAYOUT.decode(data)
@@ -279,6 +308,9 @@ class ClockMsg:
 
     def encode(self) -> bytes:
         return ENCAPSULATION + _STAMP.pack(*divmod(self.stamp_ns, 1_000_000_000))
+
+    def write(self, w: CdrWriter) -> None:
+        w.time(self.stamp_ns)
 
     @classmethod
     def decode(cls, data: bytes | memoryview) -> ClockMsg:

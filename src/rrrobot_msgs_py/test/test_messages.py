@@ -150,15 +150,34 @@ def test_shift_leading_time_moves_header_stamps_and_clock() -> None:
         shift_leading_time(b"\x00\x01\x00\x00\x05", 1)
 
 
-def _joint_state_field_by_field(msg: JointStateMsg) -> bytes:
+def test_messages_encoded_together_are_the_messages_encoded_one_by_one() -> None:
+    from rrrobot_msgs_py.bulk import encode_rows
+
+    rng = np.random.default_rng(2)
+    stamps = np.array([0, 5_000_000, 1_999_999_999, 7_000_000_001], dtype=np.int64)
+    orientation, gyro = rng.normal(size=(4, 4)), rng.normal(size=(4, 3))
+    one = [conversions.imu(int(t), 0.0, 0.0, tuple(w), orientation_provided=False).encode()
+           for t, w in zip(stamps, gyro, strict=True)]
+    rows = encode_rows(conversions.imu(0, 0.0, 0.0, (0.0, 0.0, 0.0), orientation_provided=False),
+                       stamps, [None, None, gyro, None, None, None])
+    assert [r.tobytes() for r in rows] == one
+    states = [conversions.joint_state(int(t), "roll_yaw", tuple(q[:2]), tuple(q[2:]), (0.5, -0.5),
+                                      0.1, 0.2, 0.3, 0.4)
+              for t, q in zip(stamps, orientation, strict=True)]
+    positions = np.column_stack([orientation[:, :2], np.full(4, 0.1), np.full(4, 0.2)])
+    rates = np.column_stack([orientation[:, 2:], np.full(4, 0.3), np.full(4, 0.4)])
+    rows = encode_rows(states[0], stamps, [positions, rates, None])
+    assert [r.tobytes() for r in rows] == [m.encode() for m in states]
+    with pytest.raises(ValueError, match="3 float64 arrays, got 1 columns"):
+        encode_rows(states[0], stamps, [None])
+
+
+def _field_by_field(msg: JointStateMsg | ImuMsg | OdometryMsg) -> bytes:
+    """The general CdrWriter encoding, which the layout caches must reproduce."""
     from rrrobot_msgs_py.cdr import CdrWriter
 
     w = CdrWriter()
-    w.time(msg.stamp_ns)
-    w.string(msg.frame_id)
-    w.string_sequence(msg.name)
-    for values in (msg.position, msg.velocity, msg.effort):
-        w.float64_sequence(values)
+    msg.write(w)
     return w.getvalue()
 
 
@@ -169,7 +188,7 @@ def _joint_state_field_by_field(msg: JointStateMsg) -> bytes:
 ])
 def test_joint_state_layout_cache_gives_the_field_by_field_bytes_and_values(msg: JointStateMsg) -> None:
     data = msg.encode()
-    assert data == _joint_state_field_by_field(msg)
+    assert data == _field_by_field(msg)
     assert msg.encode() == data  # the cached layout, the second time
     assert JointStateMsg.decode(data) == msg
     assert JointStateMsg.decode(data) == msg  # the remembered opening
@@ -183,33 +202,13 @@ def test_joint_state_layout_cache_gives_the_field_by_field_bytes_and_values(msg:
         assert JointStateMsg.decode(padded) == msg
 
 
-def _fixed_field_by_field(msg: ImuMsg | OdometryMsg) -> bytes:
-    from rrrobot_msgs_py.cdr import CdrWriter
-
-    w = CdrWriter()
-    w.time(msg.stamp_ns)
-    if isinstance(msg, ImuMsg):
-        w.string(msg.frame_id)
-        arrays = (msg.orientation, msg.orientation_covariance, msg.angular_velocity,
-                  msg.angular_velocity_covariance, msg.linear_acceleration,
-                  msg.linear_acceleration_covariance)
-    else:
-        w.string(msg.frame_id)
-        w.string(msg.child_frame_id)
-        arrays = (msg.position, msg.orientation, msg.pose_covariance, msg.linear, msg.angular,
-                  msg.twist_covariance)
-    for values in arrays:
-        w.float64_array(values)
-    return w.getvalue()
-
-
 @pytest.mark.parametrize("msg", [SAMPLES[1], SAMPLES[3], SAMPLES[4], SAMPLES[5],
                                  conversions.imu(9, 0.0, 0.0, (0.0, 0.0, 0.0), frame_id="imu_link7")],
                          ids=lambda m: type(m).__name__)
 def test_imu_and_odometry_layout_cache_gives_the_field_by_field_bytes_and_values(
         msg: ImuMsg | OdometryMsg) -> None:
     data = msg.encode()
-    assert data == _fixed_field_by_field(msg)
+    assert data == _field_by_field(msg)
     cls = type(msg)
     assert cls.decode(data) == msg and cls.decode(memoryview(data)) == msg
     with pytest.raises(CdrError):
