@@ -113,3 +113,6 @@ def test_launch_record_loses_nothing(ros_env: dict[str, str], tmp_path: Path, sp
     expected = [k * 5_000_000 for k in range(401)]
     for topic, seen in stamps.items():
         assert seen == expected, f"{topic}: {len(seen)} of {len(expected)} samples, or out of order"
+    # The marker node draws only while someone reads: the recorder is a reader, however it reads.
+    frames = list(reader.messages([names.resolve(names.ROBOT_MARKERS)]))
+    assert len(frames) >= 30, f"{len(frames)} marker frames recorded in 2 sim seconds"

@@ -98,8 +98,9 @@ class RawPublisher:
         return self.matched >= self._publisher.get_subscription_count()
 
     def has_readers(self) -> bool:
-        """True while any subscription to this topic is in the graph."""
-        return bool(self._publisher.get_subscription_count())
+        """True while any subscription to this topic is in the graph, or a reader in this
+        process takes the samples straight from the publisher (a composed recorder)."""
+        return bool(self._local) or bool(self._publisher.get_subscription_count())
 
     def publish(self, data: bytes, stamp_ns: int = 0) -> bool:
         deadline = None
