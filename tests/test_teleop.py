@@ -8,6 +8,7 @@ import select
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -35,7 +36,13 @@ def read_until(fd: int, text: str, timeout: float = 20.0) -> str:
     raise AssertionError(f"{text!r} not seen; screen was:\n{seen}")
 
 
-def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, str]) -> None:
+def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, str],
+                     tmp_path: Path) -> None:
+    library = tmp_path / "gaits"
+    library.mkdir()
+    (library / "teleop_square.yaml").write_text(
+        "format: 1\nname: teleop_square\nperiod: 2\nkeyframes: [[0, 0, 0], [1, 0.5, 0.5]]\n")
+    ros_env["RRROBOT_GAIT_PATH"] = str(library)  # the processes' environment, teleop's too
     processes.start("sim", "rrrobot_sim.simulator_node")
     processes.start("gait", "rrrobot_gaits.gait_node", "-p", "gait:=hold")
     gaits: list[str] = []
@@ -58,6 +65,9 @@ def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, st
         os.write(main_fd, b"4")
         read_until(main_fd, "gait: gait2")
         client.spin_until(lambda: "gait2" in gaits)
+        os.write(main_fd, b"g")
+        read_until(main_fd, "gait: teleop_square")
+        client.spin_until(lambda: "teleop_square" in gaits)
         os.write(main_fd, b"m")
         read_until(main_fd, "gait: manual")
         os.write(main_fd, b"q")

@@ -28,7 +28,9 @@ class UsageError(Exception):
 
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", choices=MODEL_NAMES, help="dynamics model (parameter model)")
-    parser.add_argument("--gait", choices=GAIT_NAMES, help="gait to run (parameter gait)")
+    parser.add_argument("--gait", metavar="NAME",
+                        help=f"gait to run (parameter gait): {', '.join(GAIT_NAMES)} or a library "
+                             "gait (rrrobot gaits list)")
     parser.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
                         help=PARAMETER_HELP)
     parser.add_argument("--params", dest="params_files", action="append", default=[], metavar="FILE",
@@ -47,8 +49,12 @@ def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignor
         from rrrobot_bags import BagReader
 
         base = RunConfig.metadata_parameters(BagReader(args.from_bag).info.run_parameters)
-    return RunConfig.from_cli(args.assignments, args.params_files, overrides, base=base,
-                              namespace=getattr(args, "namespace", ""))
+    config = RunConfig.from_cli(args.assignments, args.params_files, overrides, base=base,
+                                namespace=getattr(args, "namespace", ""))
+    from rrrobot_gaits import configure as gait_configure
+
+    gait_configure.gait(config.gait)  # an unknown gait or a bad gait file: one line, exit 2
+    return config
 
 
 def _run_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
@@ -259,6 +265,39 @@ def cmd_teleop(args: argparse.Namespace) -> int:
     return teleop_main(ros_args)
 
 
+def cmd_gaits(args: argparse.Namespace) -> int:
+    from rrrobot_gaits import library
+
+    if args.action == "list":
+        lib = library.GaitLibrary.default(args.gait_path)
+        print("built-in: " + ", ".join(GAIT_NAMES))
+        print("library (" + ", ".join(str(d) for d in lib.directories) + "):")
+        for gait_file in lib.files():
+            p = gait_file.performance
+            measured = "" if p is None else (
+                f"  v = ({p.velocity[0] * 1e3:+.3f}, {p.velocity[1] * 1e3:+.3f}) mm/s, "
+                f"yaw rate {p.yaw_rate * 1e3:+.2f} mrad/s")
+            print(f"  {gait_file.name:<20} period {gait_file.gait.period:.3f} s{measured}"
+                  f"  {gait_file.description}")
+        return 0
+    if args.action == "check":
+        if not args.names:
+            raise UsageError("gaits check needs one or more gait files")
+        for path in args.names:
+            gait_file = library.load_gait_file(path)
+            print(f"{path}: gait {gait_file.name}, period {gait_file.gait.period:g} s: valid")
+        return 0
+    names = args.names or [n for n in GAIT_NAMES if n not in ("hold", "manual")]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        gait_file = library.export_gait_file(name)
+        path = out / f"{gait_file.name}{library.SUFFIX}"
+        path.write_text(library.dump_gait_file(gait_file))
+        print(f"{name} -> {path}")
+    return 0
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     from rrrobot_bringup.figures import make_figures
     from rrrobot_bringup.progress import ProgressBar
@@ -389,6 +428,19 @@ def build_parser() -> argparse.ArgumentParser:
                                      "? lists them. Start it beside a running rrrobot launch.")
     tel.add_argument("--namespace", default="", help="namespace of the stack to drive")
     tel.set_defaults(func=cmd_teleop)
+
+    gts = sub.add_parser("gaits", help="list the gait library, check gait files, export built-in gaits",
+                         description="list: built-in and library gaits with their measured "
+                                     "performance; check FILE...: validate gait files; export "
+                                     "[NAME...]: write built-in gaits as gait files "
+                                     "(docs/gait-files.md).")
+    gts.add_argument("action", choices=("list", "check", "export"))
+    gts.add_argument("names", nargs="*", metavar="NAME_OR_FILE",
+                     help="export: built-in gaits (default: every cyclic one); check: files")
+    gts.add_argument("--out", default="gaits", help="export: output directory (gaits/)")
+    gts.add_argument("--gait-path", default="", metavar="DIRS",
+                     help="list: user gait directories before the installed library (':'-separated)")
+    gts.set_defaults(func=cmd_gaits)
 
     fig = sub.add_parser("figures", help="regenerate the paper's figures and result table",
                          description="Figs. 10, 12, 13-17 of the paper and a table of net roll, "

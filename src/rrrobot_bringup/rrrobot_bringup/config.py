@@ -13,15 +13,13 @@ from typing import Any
 from rrrobot_estimator import configure as estimator_configure
 from rrrobot_estimator.odometry import Odometry
 from rrrobot_gaits import configure as gait_configure
-from rrrobot_gaits.gaits import make_gait
 from rrrobot_msgs_py import parameters
 from rrrobot_sim.simulation import NANOSECONDS
 
 
 def start_pose(gait: dict[str, Any]) -> tuple[float, float]:
     """Where the selected gait starts (the legs' initial pose unless set explicitly)."""
-    g = make_gait(gait["gait"], cycles=gait["cycles"], gait3=gait_configure.gait3_settings(gait))
-    return g.start_pose
+    return gait_configure.gait(gait).start_pose
 
 
 def read_params_file(path: str | Path, namespace: str = "") -> list[parameters.FileParameters]:

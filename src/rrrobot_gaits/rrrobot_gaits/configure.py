@@ -8,7 +8,8 @@ from collections.abc import Mapping
 from typing import Any
 
 from rrrobot_gaits.controller import GaitController
-from rrrobot_gaits.gaits import Gait3Settings
+from rrrobot_gaits.gaits import Gait, Gait3Settings
+from rrrobot_gaits.library import GaitLibrary, make_named_gait
 from rrrobot_gaits.pd import PDGains
 
 GAIN_PARAMETERS = frozenset({"kp", "kd", "torque_limit", "feedforward_inertia"})
@@ -28,4 +29,16 @@ def gait3_settings(values: Mapping[str, Any]) -> Gait3Settings:
 
 def controller(values: Mapping[str, Any]) -> GaitController:
     return GaitController(values["gait"], cycles=values["cycles"], gait3=gait3_settings(values),
-                          gains=gains(values), start_delay=float(values["start_delay"]))
+                          gains=gains(values), start_delay=float(values["start_delay"]),
+                          library=library(values))
+
+
+def library(values: Mapping[str, Any]) -> GaitLibrary:
+    """The gait library the controller selects from: ``gait_path``, RRROBOT_GAIT_PATH, installed."""
+    return GaitLibrary.default(values["gait_path"])
+
+
+def gait(values: Mapping[str, Any]) -> Gait:
+    """The gait the ``gait`` parameter names, built-in or from the library, as configured."""
+    return make_named_gait(values["gait"], cycles=values["cycles"], gait3=gait3_settings(values),
+                           library=library(values))

@@ -11,9 +11,9 @@ from rrrobot_gaits.gaits import (
     GaitError,
     LegReference,
     TransitionMove,
-    make_gait,
     transition_time,
 )
+from rrrobot_gaits.library import GaitLibrary, make_named_gait
 from rrrobot_gaits.pd import PDController, PDGains
 from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 
@@ -48,16 +48,18 @@ class GaitController:
         gait3: Gait3Settings | None = None,
         gains: PDGains | None = None,
         start_delay: float = GAIT_CONTROLLER["start_delay"].default,
+        library: GaitLibrary | None = None,
     ) -> None:
         if not (math.isfinite(start_delay) and start_delay >= 0.0):
             raise GaitError(f"start_delay must be >= 0 s, got {start_delay}")
         self.start_delay = start_delay
         self.gait3 = gait3 or Gait3Settings()
         self.cycles = cycles
+        self.library = library
         self.pd = PDController(gains)
         self._pending = gait
         self._schedule: _Schedule | None = None
-        make_gait(gait, cycles=cycles, gait3=self.gait3)  # validate now, not at first tick
+        self._make(gait)  # validate now, not at first tick
 
     @property
     def gait_name(self) -> str:
@@ -78,8 +80,7 @@ class GaitController:
         """
         if cycles is not None:
             self.cycles = cycles
-        gait = make_gait(name, cycles=self.cycles, gait3=self.gait3, pose=pose)
-        self._start(gait, t, pose)
+        self._start(self._make(name, pose), t, pose)
 
     def request(self, name: str, t: float, pose: tuple[float, float]) -> bool:
         """Select ``name`` unless it is the gait running now (selected, and not finished):
@@ -107,8 +108,13 @@ class GaitController:
         if len(targets) != 2 or not all(math.isfinite(v) for v in targets):
             raise GaitError(f"leg targets must be two finite angles, got {targets}")
         current = self.reference(t).position
-        gait = make_gait("manual", pose=(float(targets[0]), float(targets[1])))
+        gait = self._make("manual", (float(targets[0]), float(targets[1])))
         self._start(gait, t, current)
+
+    def _make(self, name: str, pose: tuple[float, float] = (0.0, 0.0)) -> Gait:
+        """Gait ``name``, built-in or from the library, with this controller's settings."""
+        return make_named_gait(name, cycles=self.cycles, gait3=self.gait3, pose=pose,
+                               library=self.library)
 
     def _start(self, gait: Gait, t: float, pose: tuple[float, float], delay: float = 0.0) -> None:
         transition = None
@@ -148,7 +154,6 @@ class GaitController:
         The first call starts the configured gait from the measured pose.
         """
         if self._schedule is None:
-            gait = make_gait(self._pending, cycles=self.cycles, gait3=self.gait3, pose=position)
-            self._start(gait, t, position, self.start_delay)
+            self._start(self._make(self._pending, position), t, position, self.start_delay)
         reference = self.reference(t)
         return self.pd.compute(reference, position, velocity), reference

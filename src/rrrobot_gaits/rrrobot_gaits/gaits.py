@@ -84,6 +84,19 @@ def quintic_ramp(u: float) -> tuple[float, float, float]:
     )
 
 
+def ramp_envelope(t: float, ramp_time: float, ramp_down_at: float | None) -> tuple[float, float, float]:
+    """e(t), e_dot(t), e_ddot(t): a quintic ramp 0 -> 1 over [0, ramp_time], times, when
+    ``ramp_down_at`` is given, a ramp 1 -> 0 over [ramp_down_at, ramp_down_at + ramp_time]."""
+    r = ramp_time
+    up, d_up, dd_up = quintic_ramp(t / r)
+    if ramp_down_at is None:
+        return (up, d_up / r, dd_up / r**2)
+    q, dq, ddq = quintic_ramp((t - ramp_down_at) / r)
+    down, d_down, dd_down = 1.0 - q, -dq, -ddq
+    return (up * down, (d_up * down + up * d_down) / r,
+            (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / r**2)
+
+
 class Gait(ABC):
     """A leg reference generator. ``cycles`` = 0 runs forever."""
 
@@ -235,14 +248,7 @@ class SinusoidGait(Gait):
         they do (a short run, a long ramp) it still starts and ends at rest with continuous
         rate and acceleration, instead of jumping from the unfinished ramp up to 1.
         """
-        r = self.ramp_time
-        up, d_up, dd_up = quintic_ramp(t / r)
-        if not self.cycles:
-            return (up, d_up / r, dd_up / r**2)
-        q, dq, ddq = quintic_ramp((t - self.cycles * self.period) / r)
-        down, d_down, dd_down = 1.0 - q, -dq, -ddq
-        return (up * down, (d_up * down + up * d_down) / r,
-                (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / r**2)
+        return ramp_envelope(t, self.ramp_time, self.cycles * self.period if self.cycles else None)
 
     def reference(self, t: float) -> LegReference:
         if t <= 0.0:

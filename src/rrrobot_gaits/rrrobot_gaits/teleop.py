@@ -1,6 +1,7 @@
 """``teleop_keyboard``: drive RRRobot from a terminal, as the paper's authors drove the prototype.
 
-Keys select gaits (published on the latched ``gait`` topic), nudge the legs in ``manual``
+Keys select gaits (published on the latched ``gait`` topic) -- built-in ones, and the gait
+library's (docs/gait-files.md: RRROBOT_GAIT_PATH and the installed library) in turn -- nudge the legs in ``manual``
 mode (``leg_targets``), and scale Gait 3's amplitude and frequency (parameters of the gait
 controller). On exit the robot is left holding its pose.
 """
@@ -20,6 +21,8 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
+from rrrobot_gaits.gaits import GaitError
+from rrrobot_gaits.library import GaitLibrary
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.conversions import legs_of
 from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
@@ -45,6 +48,7 @@ SHUTDOWN_ACK_TIMEOUT = 1.0
 
 HELP = f"""RRRobot teleop -- keys:
   1 yaw_bracket  2 gait1  3 gait1_prime  4 gait2  5 gait2_prime  6 gait3  7 translate
+  g / G: the next / previous gait of the gait library (rrrobot gaits list)
   h or space: hold the legs where they are      m: manual leg targets
   manual:  q / a  leg 1 up / down,  w / s  leg 2 up / down  ({LEG_STEP} rad a press)
   gait3:   + / -  amplitude x / / {SCALE},   ] / [  frequency x / / {SCALE}
@@ -66,6 +70,12 @@ class TeleopNode(Node):
         self.gait = "?"
         self.amplitude: float = GAIT_CONTROLLER["amplitude"].default
         self.frequency: float = GAIT_CONTROLLER["frequency"].default
+        self.library: tuple[str, ...] = ()
+        self._library_index = -1
+        try:
+            self.library = GaitLibrary.default().names()
+        except GaitError as exc:  # the controller refuses the same file; teleop still drives
+            self.say(f"gait library not read: {exc}")
 
     def _on_state(self, raw: bytes) -> None:
         # A state without the legs says nothing about where they are: keep the last pose.
@@ -108,6 +118,13 @@ class TeleopNode(Node):
             return False
         if key in GAIT_KEYS:
             self.select_gait(GAIT_KEYS[key])
+        elif key in "gG":
+            if not self.library:
+                self.say("the gait library is empty")
+            else:
+                step = 1 if key == "g" else -1
+                self._library_index = (self._library_index + step) % len(self.library)
+                self.select_gait(self.library[self._library_index])
         elif key in LEG_KEYS:
             self.nudge(*LEG_KEYS[key])
         elif key in "+-":

@@ -202,7 +202,11 @@ SIMULATOR = _table(
 )
 
 GAIT_CONTROLLER = _table(
-    ParameterSpec("gait", "gait3", "Gait to track", choices=GAIT_NAMES),
+    ParameterSpec("gait", "gait3", f"Gait to track: a built-in one ({', '.join(GAIT_NAMES)}) or a "
+                  "gait file's of the library or gait_path (`rrrobot gaits list`)"),
+    ParameterSpec("gait_path", "", "Directories of user gait files (docs/gait-files.md), separated "
+                  "by ':', searched before the installed library (RRROBOT_GAIT_PATH adds more)",
+                  read_only=True),
     ParameterSpec("kp", 2.0, "PD proportional gain", "N m/rad", 0.0, 1000.0),
     ParameterSpec("kd", 0.1, "PD derivative gain", "N m s/rad", 0.0, 100.0),
     ParameterSpec("feedforward_inertia", 2e-3, "Inertia times reference acceleration added as "

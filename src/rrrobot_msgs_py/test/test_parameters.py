@@ -19,7 +19,7 @@ def test_validation_reasons() -> None:
     with pytest.raises(ParameterValueError, match="below its minimum"):
         SIMULATOR["physics_rate"].validate(-5.0)
     with pytest.raises(ParameterValueError, match="one of"):
-        GAIT_CONTROLLER["gait"].validate("moonwalk")
+        SIMULATOR["model"].validate("moonwalk")  # gait names are the gait library's to check
     with pytest.raises(ParameterValueError, match="finite"):
         GAIT_CONTROLLER["kp"].validate(math.nan)
     with pytest.raises(ParameterValueError, match="integer"):

@@ -1,0 +1,243 @@
+"""Periodic gaits given as data: a truncated Fourier series per leg, or keyframes.
+
+These are the shapes a gait file holds (docs/gait-files.md) and the optimiser searches over.
+
+- :class:`FourierGait`: phi_i(t) = mean_i + e(t) sum_k (cos_ik cos(k w t) + sin_ik sin(k w t)),
+  w = 2 pi / period, with the quintic envelope e of Gait 3 (0 -> 1 over ``ramp_time``, and
+  back to 0 after the last cycle), so the legs leave and return to ``mean`` at rest with
+  continuous rate and acceleration. Gait 3 is the one-harmonic case, exactly.
+- :class:`KeyframeGait`: poses at given times of the cycle, joined by cubic rest-to-rest moves
+  (zero rate at every keyframe): the square gaits and ``translate`` are such gaits exactly.
+
+:func:`export_builtin` turns a built-in gait into one of these, with the same reference.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from rrrobot_gaits.gaits import (
+    Gait,
+    GaitError,
+    LegReference,
+    SequenceGait,
+    SinusoidGait,
+    SquareGait,
+    _check_cycles,
+    cubic_move,
+    make_gait,
+    ramp_envelope,
+    transition_time,
+)
+
+Harmonics = tuple[tuple[float, ...], tuple[float, ...]]
+"""Per leg, the coefficients of harmonics 1, 2, ..., K (rad)."""
+
+
+@dataclass(frozen=True)
+class FourierGait(Gait):
+    """A truncated Fourier series per leg inside a smooth envelope.
+
+    Parameters
+    ----------
+    name:
+        The gait's name.
+    cycle_time:
+        The period T, s.
+    mean:
+        (mean_1, mean_2): the constant terms, rad; the gait starts and ends at rest there.
+    cos, sin:
+        Per leg, the coefficients of cos(k w t) and sin(k w t), k = 1 .. K, rad (the two legs
+        and the two kinds may have different lengths; missing ones are 0).
+    ramp_time:
+        Envelope ramp at the start and after the last cycle, s.
+    cycles:
+        Cycles before ramping down, 0 = forever.
+    """
+
+    name: str
+    cycle_time: float
+    mean: tuple[float, float]
+    cos: Harmonics
+    sin: Harmonics
+    ramp_time: float = 1.0
+    cycles: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.cycle_time) and self.cycle_time > 0.0):
+            raise GaitError(f"period must be > 0 s, got {self.cycle_time}")
+        if not (math.isfinite(self.ramp_time) and self.ramp_time > 0.0):
+            raise GaitError(f"ramp_time must be > 0 s, got {self.ramp_time}")
+        if len(self.mean) != 2 or len(self.cos) != 2 or len(self.sin) != 2:
+            raise GaitError("mean, cos and sin need one entry per leg")
+        values = (*self.mean, *(c for leg in (*self.cos, *self.sin) for c in leg))
+        if not all(math.isfinite(v) for v in values):
+            raise GaitError("Fourier coefficients must be finite")
+        _check_cycles(self.cycles)
+
+    @property
+    def start_pose(self) -> tuple[float, float]:  # type: ignore[override]
+        return (self.mean[0], self.mean[1])
+
+    @property
+    def period(self) -> float:
+        return self.cycle_time
+
+    @property
+    def duration(self) -> float | None:
+        return None if self.cycles == 0 else self.cycles * self.cycle_time + self.ramp_time
+
+    def loop(self, t: float, leg: int) -> tuple[float, float, float]:
+        """The periodic part of leg ``leg`` (0 or 1) without the mean: value, rate, acceleration."""
+        w = 2.0 * math.pi / self.cycle_time
+        value = rate = acceleration = 0.0
+        for k, c in enumerate(self.cos[leg], start=1):
+            kw = k * w
+            ck, sk = math.cos(kw * t), math.sin(kw * t)
+            value += c * ck
+            rate -= c * kw * sk
+            acceleration -= c * kw * kw * ck
+        for k, s in enumerate(self.sin[leg], start=1):
+            kw = k * w
+            ck, sk = math.cos(kw * t), math.sin(kw * t)
+            value += s * sk
+            rate += s * kw * ck
+            acceleration -= s * kw * kw * sk
+        return value, rate, acceleration
+
+    def reference(self, t: float) -> LegReference:
+        if t <= 0.0:
+            return LegReference(self.start_pose)
+        e, de, dde = ramp_envelope(t, self.ramp_time,
+                                   self.cycles * self.cycle_time if self.cycles else None)
+        legs = []
+        for leg in (0, 1):
+            s, ds, dds = self.loop(t, leg)
+            legs.append((self.mean[leg] + e * s, de * s + e * ds, dde * s + 2.0 * de * ds + e * dds))
+        return LegReference((legs[0][0], legs[1][0]), (legs[0][1], legs[1][1]),
+                            (legs[0][2], legs[1][2]))
+
+
+@dataclass(frozen=True)
+class KeyframeGait(Gait):
+    """Poses at times of the cycle joined by cubic rest-to-rest moves (zero rate at each).
+
+    Parameters
+    ----------
+    name:
+        The gait's name.
+    cycle_time:
+        The period T, s; the last move goes from the last keyframe back to the first at T.
+    times:
+        Keyframe times in [0, T), strictly increasing, the first 0, s.
+    poses:
+        (phi1, phi2) at each keyframe, rad.
+    cycles:
+        Cycles before holding the first pose, 0 = forever.
+    """
+
+    name: str
+    cycle_time: float
+    times: tuple[float, ...]
+    poses: tuple[tuple[float, float], ...]
+    cycles: int = 0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.cycle_time) and self.cycle_time > 0.0):
+            raise GaitError(f"period must be > 0 s, got {self.cycle_time}")
+        if len(self.times) < 2 or len(self.times) != len(self.poses):
+            raise GaitError("a keyframe gait needs at least two keyframes, each a time and a pose")
+        if self.times[0] != 0.0:
+            raise GaitError(f"the first keyframe must be at t = 0, got {self.times[0]}")
+        ends = (*self.times, self.cycle_time)
+        if not all(a < b for a, b in itertools.pairwise(ends)):
+            raise GaitError(f"keyframe times must increase within [0, period = {self.cycle_time}) s")
+        if not all(len(p) == 2 and all(math.isfinite(v) for v in p) for p in self.poses):
+            raise GaitError("each keyframe pose needs two finite leg angles")
+        _check_cycles(self.cycles)
+
+    @property
+    def start_pose(self) -> tuple[float, float]:  # type: ignore[override]
+        return self.poses[0]
+
+    @property
+    def period(self) -> float:
+        return self.cycle_time
+
+    def reference(self, t: float) -> LegReference:
+        duration = self.duration
+        if t <= 0.0 or (duration is not None and t >= duration):
+            return LegReference(self.start_pose)
+        local = math.fmod(t, self.cycle_time)
+        index = max(i for i, begin in enumerate(self.times) if begin <= local)
+        end_time = self.times[index + 1] if index + 1 < len(self.times) else self.cycle_time
+        start, end = self.poses[index], self.poses[(index + 1) % len(self.poses)]
+        move = end_time - self.times[index]
+        u = (local - self.times[index]) / move
+        m1 = cubic_move(start[0], end[0], u, move)
+        m2 = cubic_move(start[1], end[1], u, move)
+        return LegReference((m1[0], m2[0]), (m1[1], m2[1]), (m1[2], m2[2]))
+
+
+def sinusoid_as_fourier(gait: SinusoidGait) -> FourierGait:
+    """Gait 3 as a one-harmonic Fourier gait: a sin(w t + b) = a sin b cos w t + a cos b sin w t."""
+    a = gait.amplitude
+    return FourierGait(
+        gait.name, gait.period, gait.offset,
+        cos=((a * math.sin(gait.phase[0]),), (a * math.sin(gait.phase[1]),)),
+        sin=((a * math.cos(gait.phase[0]),), (a * math.cos(gait.phase[1]),)),
+        ramp_time=gait.ramp_time, cycles=gait.cycles)
+
+
+def _square_keyframes(gait: SquareGait) -> list[tuple[float, tuple[float, float]]]:
+    """One cycle of a square gait as (duration of the move that leaves it, pose) pairs."""
+    s, e = gait.start, gait.extreme
+    poses = ([(s, s), (e, s), (e, e), (s, e)] if gait.first_leg == 1
+             else [(s, s), (s, e), (e, e), (e, s)])
+    return [(gait.move_time, p) for p in poses]
+
+
+def _sequence_keyframes(gait: SequenceGait) -> list[tuple[float, tuple[float, float]]]:
+    frames: list[tuple[float, tuple[float, float]]] = []
+    pose = gait.segments[0][0].start_pose
+    for piece, count in (*gait.segments, (gait.segments[0][0], 0)):
+        if piece.start_pose != pose:  # SequenceGait's joining move: rest to rest as well
+            frames.append((transition_time(pose, piece.start_pose), pose))
+        if count == 0:
+            break
+        if not isinstance(piece, SquareGait):
+            raise GaitError(f"a sequence of {type(piece).__name__} has no keyframe form")
+        frames.extend(_square_keyframes(piece) * count)
+        pose = piece.start_pose
+    return frames
+
+
+def as_keyframes(name: str, frames: Sequence[tuple[float, tuple[float, float]]],
+                 cycles: int) -> KeyframeGait:
+    """A keyframe gait from (duration of the move that leaves the pose, pose) pairs."""
+    times, t = [], 0.0
+    for move, _ in frames:
+        times.append(t)
+        t += move
+    return KeyframeGait(name, t, tuple(times), tuple(p for _, p in frames), cycles=cycles)
+
+
+def export_builtin(name: str, gait: Gait | None = None) -> FourierGait | KeyframeGait:
+    """The built-in gait ``name`` (or the given instance of it) as data, with the same reference.
+
+    Raises
+    ------
+    GaitError
+        For ``hold`` and ``manual`` (they have no cycle) and unknown names.
+    """
+    gait = gait or make_gait(name)
+    if isinstance(gait, SinusoidGait):
+        return sinusoid_as_fourier(gait)
+    if isinstance(gait, SquareGait):
+        return as_keyframes(gait.name, _square_keyframes(gait), gait.cycles)
+    if isinstance(gait, SequenceGait):
+        return as_keyframes(gait.name, _sequence_keyframes(gait), gait.cycles)
+    raise GaitError(f"gait {name!r} has no cycle to export (it holds a pose)")
