@@ -46,8 +46,8 @@ def test_simulate_writes_a_bag_and_prints_a_summary(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("args, reason", [
     (["simulate", "--gait", "gait1", "-p", "kp:=-1"], "below its minimum"),
-    (["simulate", "-p", "gait:=moonwalk", "--cycles", "1"], "unknown gait 'moonwalk'; valid gaits: yaw_bracket"),
-    (["simulate", "--gait", "moonwalk", "--cycles", "1"], "unknown gait 'moonwalk'; valid gaits: yaw_bracket"),
+    (["simulate", "-p", "gait:=moonwalk", "--cycles", "1"], "unknown gait 'moonwalk'; valid gaits: yaw"),
+    (["simulate", "--gait", "moonwalk", "--cycles", "1"], "unknown gait 'moonwalk'; valid gaits: yaw"),
     (["gaits", "check", "missing.yaml"], "missing.yaml: cannot read"),
     (["simulate", "--gait", "hold"], "runs forever"),
     (["simulate", "-p", "warp:=9"], "unknown parameter"),

@@ -298,6 +298,107 @@ def cmd_gaits(args: argparse.Namespace) -> int:
     return 0
 
 
+def _start_gait(name: str | None):  # type: ignore[no-untyped-def]
+    """The Fourier gait a search starts from: a library gait's, or a built-in's export."""
+    from rrrobot_gaits.library import GaitLibrary, export_gait_file
+    from rrrobot_gaits.periodic import FourierGait
+
+    if name is None:
+        return None
+    library = GaitLibrary.default()
+    gait = library.get(name).gait if name in library else export_gait_file(name).gait
+    if not isinstance(gait, FourierGait):
+        raise UsageError(f"--start {name}: a search starts from a Fourier gait, {name} is keyframes")
+    return gait
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.gait_eval import Window, base_config
+    from rrrobot_bringup.optimize import (
+        MATCH_TOLERANCE,
+        FourierSpace,
+        Limits,
+        Objective,
+        Settings,
+        optimize,
+        report,
+        verify,
+    )
+    from rrrobot_bringup.progress import ProgressBar
+    from rrrobot_gaits.library import NAME_PATTERN, GaitFile
+
+    if not NAME_PATTERN.fullmatch(args.name) or args.name in GAIT_NAMES:
+        raise UsageError(f"--name {args.name!r}: lower case letters, digits and _, not a built-in's")
+    config = base_config(args.assignments)
+    if config.simulator["model"] != "rolling":
+        raise UsageError("rrrobot optimize measures gaits on the rolling model (-p model:=rolling)")
+    objective = Objective(kind=args.objective,
+                          direction=None if args.any_direction else tuple(args.direction),
+                          sense=args.sense, weights=tuple(args.weights),
+                          cross_weight=args.cross_weight)
+    sim = config.simulator
+    limits = Limits(max_leg_speed=args.max_leg_speed or sim["max_leg_speed"],
+                    clearance=args.clearance, friction_coefficient=sim["friction_coefficient"],
+                    tracking_error=args.tracking_error, leg_length=sim["leg_length"])
+    space = FourierSpace(harmonics=args.harmonics, period_range=tuple(args.period_range),
+                         step=config.step_ns / 1e9)
+    settings = Settings(name=args.name, objective=objective, space=space, limits=limits,
+                        window=Window(settle=args.settle, measure=args.measure),
+                        population=args.population, generations=args.generations,
+                        sigma=args.sigma, seed=args.seed, start=_start_gait(args.start))
+    bar = ProgressBar("optimize", unit="runs", enabled=not args.quiet)
+    outcome = optimize(settings, config, workers=args.workers, progress=bar.update)
+    bar.close()
+    best = outcome.best
+    description = args.description or (
+        f"rrrobot optimize --objective {objective.describe()}, {args.harmonics} harmonics, seed "
+        f"{args.seed}, population {args.population} x {args.generations} generations")
+    gait_file = GaitFile(args.name, best.gait, description)
+    verified = verify(gait_file, best.metrics, config, objective.describe(),
+                      robustness=args.robustness, workers=args.workers)
+    paths = report(verified, args.out, outcome.history.best_feasible)
+    m = verified.check
+    print(f"rrrobot optimize: {args.name}: {outcome.evaluations} runs, score "
+          f"{best.score * 1e3:.4f} mm/s ({'feasible' if best.feasible else 'INFEASIBLE'})")
+    print(f"  velocity (base_link)     {m.velocity[0] * 1e3:+.4f} {m.velocity[1] * 1e3:+.4f} mm/s "
+          f"(speed {m.speed * 1e3:.4f} mm/s)")
+    print(f"  yaw rate                 {m.yaw_rate * 1e3:+.3f} mrad/s")
+    print(f"  search vs re-simulation  {verified.mismatch:.2%}")
+    for path in paths:
+        print(f"  wrote                    {path}")
+    if not best.feasible:
+        print("rrrobot optimize: no candidate met every constraint", file=sys.stderr)
+        return 1
+    if verified.mismatch > MATCH_TOLERANCE:
+        print(f"rrrobot optimize: the re-simulation differs by {verified.mismatch:.1%}",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.gait_eval import BODY_PARAMETERS, Window, base_config
+    from rrrobot_bringup.progress import ProgressBar
+    from rrrobot_bringup.sweep import plot_sweep, sweep, write_csv
+    from rrrobot_gaits.library import GaitLibrary, export_gait_file
+
+    library = GaitLibrary.default()
+    names = args.gaits or ["gait3", *(f.name for f in library.with_performance())]
+    # A built-in gait runs as its export (gait3 as gait3_exported: the same reference).
+    files = [library.get(n) if n in library else export_gait_file(n) for n in names]
+    bar = ProgressBar("sweep", unit="runs", enabled=not args.quiet)
+    rows = sweep(files, base_config(args.assignments), parameters=args.parameters or BODY_PARAMETERS,
+                 factors=args.factors, window=Window(settle=args.settle, measure=args.measure),
+                 reoptimize=args.reoptimize, budget=(args.population, args.generations),
+                 workers=args.workers, progress=bar.update)
+    bar.close()
+    out = Path(args.out)
+    print(f"rrrobot sweep: {len(rows)} rows")
+    for path in (write_csv(rows, out / "sweep.csv"), *plot_sweep(rows, out)):
+        print(f"  wrote {path}")
+    return 0
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     from rrrobot_bringup.figures import make_figures
     from rrrobot_bringup.progress import ProgressBar
@@ -441,6 +542,69 @@ def build_parser() -> argparse.ArgumentParser:
     gts.add_argument("--gait-path", default="", metavar="DIRS",
                      help="list: user gait directories before the installed library (':'-separated)")
     gts.set_defaults(func=cmd_gaits)
+
+    opt = sub.add_parser("optimize", help="find a gait by CMA-ES on the rolling model",
+                         description="CMA-ES over Fourier gaits on the rolling model (damping 1 on "
+                                     "roll, pitch, yaw; kp 20, kd 0.4 unless -p says otherwise), "
+                                     "on every core; writes NAME.yaml (a gait file with its "
+                                     "measured performance), NAME.png and NAME.md.")
+    opt.add_argument("--name", required=True, help="the gait's name (and file name)")
+    opt.add_argument("--objective", choices=("translate", "turn", "mix"), default="translate")
+    opt.add_argument("--direction", type=float, nargs=2, default=[1.0, 0.0], metavar=("DX", "DY"),
+                     help="translate: direction in base_link (1 0: forward, 0 1: left)")
+    opt.add_argument("--any-direction", action="store_true", help="translate: fastest in any direction")
+    opt.add_argument("--sense", type=float, default=1.0, help="turn: +1 counter-clockwise, -1 clockwise")
+    opt.add_argument("--weights", type=float, nargs=3, default=[0.0, 0.0, 0.0],
+                     metavar=("WX", "WY", "WYAW"), help="mix: score = WX vx + WY vy + WYAW yaw_rate")
+    opt.add_argument("--cross-weight", type=float, default=1.0,
+                     help="translate/turn: weight of the unwanted motion (default 1)")
+    opt.add_argument("--harmonics", type=int, default=2, help="Fourier harmonics per leg (2)")
+    opt.add_argument("--period-range", type=float, nargs=2, default=[0.4, 3.0], metavar=("LOW", "HIGH"),
+                     help="period search range, s (0.4 3)")
+    opt.add_argument("--population", type=int, default=12)
+    opt.add_argument("--generations", type=int, default=20)
+    opt.add_argument("--sigma", type=float, default=0.08, help="initial step in the [0, 1] code")
+    opt.add_argument("--seed", type=int, default=1)
+    opt.add_argument("--start", metavar="GAIT", help="start from this Fourier gait (library or gait3)")
+    opt.add_argument("--max-leg-speed", type=float, default=0.0,
+                     help="leg speed limit, rad/s (0: the motor's max_leg_speed, 10)")
+    opt.add_argument("--clearance", type=float, default=0.01, help="least leg height above the floor, m")
+    opt.add_argument("--tracking-error", type=float, default=0.2, help="largest leg tracking error, rad")
+    opt.add_argument("--settle", type=float, default=3.0, help="seconds after the envelope before measuring")
+    opt.add_argument("--measure", type=float, default=4.0, help="seconds of whole cycles measured")
+    opt.add_argument("--robustness", type=float, default=0.1,
+                     help="relative change of each body parameter in the robustness check (0.1)")
+    opt.add_argument("--workers", type=int, help="processes (default: every core)")
+    opt.add_argument("--out", default="gaits", help="output directory (gaits/)")
+    opt.add_argument("--description", default="", help="the gait file's description")
+    opt.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
+                     help=PARAMETER_HELP)
+    opt.add_argument("--quiet", "-q", action="store_true")
+    opt.set_defaults(func=cmd_optimize)
+
+    swp = sub.add_parser("sweep", help="body parameters against gaits on the rolling model",
+                         description="Scale each body parameter alone by each factor and run every "
+                                     "gait on every body (all cores); --reoptimize re-optimises "
+                                     "the named gaits per body. Writes sweep.csv and figures of "
+                                     "speed, turning rate and friction needed.")
+    swp.add_argument("--gaits", nargs="+", metavar="GAIT",
+                     help="gaits to sweep (default: gait3 and every library gait with performance)")
+    swp.add_argument("--parameters", nargs="+", metavar="NAME",
+                     help="body parameters (default: hull_radius hull_mass hull_com_depth leg_mass "
+                          "leg_length hip_offset body_mass)")
+    swp.add_argument("--factors", nargs="+", type=float, default=[0.7, 0.85, 1.0, 1.15, 1.3])
+    swp.add_argument("--reoptimize", nargs="+", default=[], metavar="GAIT",
+                     help="re-optimise these gaits on every body (short CMA-ES from the gait)")
+    swp.add_argument("--population", type=int, default=8, help="re-optimisation population (8)")
+    swp.add_argument("--generations", type=int, default=6, help="re-optimisation generations (6)")
+    swp.add_argument("--settle", type=float, default=3.0)
+    swp.add_argument("--measure", type=float, default=4.0)
+    swp.add_argument("--workers", type=int, help="processes (default: every core)")
+    swp.add_argument("--out", default="sweep", help="output directory (sweep/)")
+    swp.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
+                     help=PARAMETER_HELP)
+    swp.add_argument("--quiet", "-q", action="store_true")
+    swp.set_defaults(func=cmd_sweep)
 
     fig = sub.add_parser("figures", help="regenerate the paper's figures and result table",
                          description="Figs. 10, 12, 13-17 of the paper and a table of net roll, "

@@ -29,6 +29,19 @@ class _Schedule:
     transition_begin: float
     hold: tuple[float, float]
     """Where the legs stay before ``transition_begin`` (the start delay)."""
+    turns: tuple[float, float] = (0.0, 0.0)
+    """Whole turns (rad) added to the gait's angles: see :func:`whole_turns`."""
+
+
+def whole_turns(pose: tuple[float, float], start: tuple[float, float]) -> tuple[float, float]:
+    """Per leg, the multiple of 2 pi to add to a gait's angles so that legs more than a full
+    turn from its start pose (after a winding gait) join it at the nearest equivalent pose
+    instead of unwinding every turn; 0 for legs within a turn of it, which keep their path."""
+    out = []
+    for p, s in zip(pose, start, strict=True):
+        turns = round((p - s) / (2.0 * math.pi)) if abs(p - s) > 2.0 * math.pi else 0
+        out.append(2.0 * math.pi * turns)
+    return (out[0], out[1])
 
 
 class GaitController:
@@ -109,21 +122,25 @@ class GaitController:
             raise GaitError(f"leg targets must be two finite angles, got {targets}")
         current = self.reference(t).position
         gait = self._make("manual", (float(targets[0]), float(targets[1])))
-        self._start(gait, t, current)
+        self._start(gait, t, current, wrap=False)  # the targets are absolute angles
 
     def _make(self, name: str, pose: tuple[float, float] = (0.0, 0.0)) -> Gait:
         """Gait ``name``, built-in or from the library, with this controller's settings."""
         return make_named_gait(name, cycles=self.cycles, gait3=self.gait3, pose=pose,
                                library=self.library)
 
-    def _start(self, gait: Gait, t: float, pose: tuple[float, float], delay: float = 0.0) -> None:
+    def _start(self, gait: Gait, t: float, pose: tuple[float, float], delay: float = 0.0,
+               *, wrap: bool = True) -> None:
         transition = None
         start = t + delay
         begin = start
-        if max(abs(a - b) for a, b in zip(pose, gait.start_pose, strict=True)) > POSE_TOLERANCE:
-            transition = TransitionMove(pose, gait.start_pose, transition_time(pose, gait.start_pose))
+        turns = whole_turns(pose, gait.start_pose) if wrap else (0.0, 0.0)
+        target = (gait.start_pose[0] + turns[0], gait.start_pose[1] + turns[1])
+        if max(abs(a - b) for a, b in zip(pose, target, strict=True)) > POSE_TOLERANCE:
+            transition = TransitionMove(pose, target, transition_time(pose, target))
             begin = start + transition.duration
-        self._schedule = _Schedule(gait, begin, transition, start, (float(pose[0]), float(pose[1])))
+        self._schedule = _Schedule(gait, begin, transition, start, (float(pose[0]), float(pose[1])),
+                                   turns)
 
     def gait_time(self, t: float) -> float:
         """Seconds since the current gait proper started (negative during the joining move)."""
@@ -144,7 +161,11 @@ class GaitController:
             return LegReference(s.hold)
         if s.transition is not None and t < s.begin:
             return s.transition.reference(t - s.transition_begin)
-        return s.gait.reference(t - s.begin)
+        reference = s.gait.reference(t - s.begin)
+        if s.turns == (0.0, 0.0):
+            return reference
+        return LegReference((reference.position[0] + s.turns[0], reference.position[1] + s.turns[1]),
+                            reference.velocity, reference.acceleration)
 
     def command(
         self, t: float, position: tuple[float, float], velocity: tuple[float, float]

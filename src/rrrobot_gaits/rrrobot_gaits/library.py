@@ -227,8 +227,16 @@ def parse_gait_file(text: str, origin: str = "<gait file>") -> GaitFile:
 
 
 def _fourier(reader: _Reader, node: yaml.Node, name: str, period: float, ramp: float) -> FourierGait:
-    entries = reader.mapping(node, "fourier", ("mean", "leg1", "leg2"), ())
+    entries = reader.mapping(node, "fourier", ("mean", "leg1", "leg2"), ("turns",))
     mean = reader.numbers(entries["mean"][1], "fourier.mean", 2)
+    turns = (0, 0)
+    if "turns" in entries:
+        turns_node = entries["turns"][1]
+        values = reader.construct(turns_node) if isinstance(turns_node, yaml.SequenceNode) else None
+        if not (isinstance(values, list) and len(values) == 2
+                and all(isinstance(n, int) and not isinstance(n, bool) for n in values)):
+            raise reader.fail(turns_node, f"fourier.turns must be two integers, got {_shown(turns_node)}")
+        turns = (values[0], values[1])
     cos: list[tuple[float, ...]] = []
     sin: list[tuple[float, ...]] = []
     for leg in ("leg1", "leg2"):
@@ -236,7 +244,7 @@ def _fourier(reader: _Reader, node: yaml.Node, name: str, period: float, ramp: f
         cos.append(reader.numbers(terms["cos"][1], f"fourier.{leg}.cos") if "cos" in terms else ())
         sin.append(reader.numbers(terms["sin"][1], f"fourier.{leg}.sin") if "sin" in terms else ())
     return FourierGait(name, period, (mean[0], mean[1]), (cos[0], cos[1]), (sin[0], sin[1]),
-                       ramp_time=ramp)
+                       ramp_time=ramp, turns=turns)
 
 
 def _keyframes(reader: _Reader, node: yaml.Node, name: str, period: float) -> KeyframeGait:
@@ -299,6 +307,7 @@ def gait_file_data(gait_file: GaitFile) -> dict[str, Any]:
         data["ramp_time"] = gait.ramp_time
         data["fourier"] = {
             "mean": list(gait.mean),
+            **({"turns": list(gait.turns)} if any(gait.turns) else {}),
             **{f"leg{leg + 1}": {"cos": list(gait.cos[leg]), "sin": list(gait.sin[leg])}
                for leg in (0, 1)}}
     else:

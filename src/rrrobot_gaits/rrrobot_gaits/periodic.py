@@ -2,10 +2,11 @@
 
 These are the shapes a gait file holds (docs/gait-files.md) and the optimiser searches over.
 
-- :class:`FourierGait`: phi_i(t) = mean_i + e(t) sum_k (cos_ik cos(k w t) + sin_ik sin(k w t)),
-  w = 2 pi / period, with the quintic envelope e of Gait 3 (0 -> 1 over ``ramp_time``, and
-  back to 0 after the last cycle), so the legs leave and return to ``mean`` at rest with
-  continuous rate and acceleration. Gait 3 is the one-harmonic case, exactly.
+- :class:`FourierGait`: phi_i(t) = mean_i + 2 pi turns_i s(t) / T
+  + e(t) sum_k (cos_ik cos(k w t) + sin_ik sin(k w t)), w = 2 pi / T, with the quintic envelope
+  e of Gait 3 (0 -> 1 over ``ramp_time``, and back to 0 after the last cycle) and s(t) its
+  integral, so the legs leave and return to ``mean`` (plus whole turns) at rest with
+  continuous rate and acceleration. Gait 3 is the one-harmonic case without turns, exactly.
 - :class:`KeyframeGait`: poses at given times of the cycle, joined by cubic rest-to-rest moves
   (zero rate at every keyframe): the square gaits and ``translate`` are such gaits exactly.
 
@@ -56,6 +57,10 @@ class FourierGait(Gait):
         Envelope ramp at the start and after the last cycle, s.
     cycles:
         Cycles before ramping down, 0 = forever.
+    turns:
+        Whole turns each leg makes per cycle (a winding gait: the legs rotate on, their speed
+        following the envelope); a finite run ends ``turns x cycles`` turns from ``mean``, the
+        same pose. Needs ``ramp_time`` <= the period, so the ramps never overlap.
     """
 
     name: str
@@ -65,6 +70,7 @@ class FourierGait(Gait):
     sin: Harmonics
     ramp_time: float = 1.0
     cycles: int = 0
+    turns: tuple[int, int] = (0, 0)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.cycle_time) and self.cycle_time > 0.0):
@@ -76,6 +82,12 @@ class FourierGait(Gait):
         values = (*self.mean, *(c for leg in (*self.cos, *self.sin) for c in leg))
         if not all(math.isfinite(v) for v in values):
             raise GaitError("Fourier coefficients must be finite")
+        if len(self.turns) != 2 or not all(isinstance(n, int) and not isinstance(n, bool)
+                                           for n in self.turns):
+            raise GaitError(f"turns must be two integers, got {self.turns!r}")
+        if any(self.turns) and self.ramp_time > self.cycle_time:
+            raise GaitError(f"a winding gait needs ramp_time <= period ({self.cycle_time} s), "
+                            f"got {self.ramp_time} s")
         _check_cycles(self.cycles)
 
     @property
@@ -108,17 +120,38 @@ class FourierGait(Gait):
             acceleration -= s * kw * kw * sk
         return value, rate, acceleration
 
+    def phase_time(self, t: float) -> float:
+        """s(t), the integral of the envelope from 0 (s = t once ramped up; cycles x period at
+        the end of a finite run), s."""
+        r = self.ramp_time
+        ramped = r * _ramp_integral(t / r)
+        if not self.cycles:
+            return ramped
+        return ramped - r * _ramp_integral((t - self.cycles * self.cycle_time) / r)
+
     def reference(self, t: float) -> LegReference:
         if t <= 0.0:
             return LegReference(self.start_pose)
         e, de, dde = ramp_envelope(t, self.ramp_time,
                                    self.cycles * self.cycle_time if self.cycles else None)
+        turning = self.phase_time(t) if any(self.turns) else 0.0
         legs = []
         for leg in (0, 1):
             s, ds, dds = self.loop(t, leg)
-            legs.append((self.mean[leg] + e * s, de * s + e * ds, dde * s + 2.0 * de * ds + e * dds))
+            spin = 2.0 * math.pi * self.turns[leg] / self.cycle_time
+            legs.append((self.mean[leg] + spin * turning + e * s, spin * e + de * s + e * ds,
+                         spin * de + dde * s + 2.0 * de * ds + e * dds))
         return LegReference((legs[0][0], legs[1][0]), (legs[0][1], legs[1][1]),
                             (legs[0][2], legs[1][2]))
+
+
+def _ramp_integral(u: float) -> float:
+    """The integral of :func:`rrrobot_gaits.gaits.quintic_ramp` from 0 to u (clamped ramp)."""
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return u - 0.5
+    return u**4 * (2.5 - 3.0 * u + u * u)
 
 
 @dataclass(frozen=True)
@@ -241,3 +274,31 @@ def export_builtin(name: str, gait: Gait | None = None) -> FourierGait | Keyfram
     if isinstance(gait, SequenceGait):
         return as_keyframes(gait.name, _sequence_keyframes(gait), gait.cycles)
     raise GaitError(f"gait {name!r} has no cycle to export (it holds a pose)")
+
+
+def mirrored(gait: FourierGait | KeyframeGait, name: str, *, swap_legs: bool = False,
+             reflect_x: bool = False) -> FourierGait | KeyframeGait:
+    """The gait of the robot's mirror image, which moves as the mirror image of the original
+    (the symmetries of docs/paper-reproduction.md, exact for the rolling model):
+
+    - ``swap_legs`` (y -> -y): leg 1 does what leg 2 did; base_link velocity (vx, -vy), yaw
+      rate negated;
+    - ``reflect_x`` (x -> -x): phi -> pi - phi for both legs; velocity (-vx, vy), yaw rate
+      negated;
+    - both (a half turn about z): velocity (-vx, -vy), the same yaw rate.
+    """
+    order = (1, 0) if swap_legs else (0, 1)
+    sign = -1.0 if reflect_x else 1.0
+    offset = math.pi if reflect_x else 0.0
+
+    def pose(p: tuple[float, float]) -> tuple[float, float]:
+        return (offset + sign * p[order[0]], offset + sign * p[order[1]])
+
+    if isinstance(gait, FourierGait):
+        cos = tuple(tuple(sign * c for c in gait.cos[leg]) for leg in order)
+        sin = tuple(tuple(sign * s for s in gait.sin[leg]) for leg in order)
+        turns = tuple(int(sign) * gait.turns[leg] for leg in order)
+        return FourierGait(name, gait.cycle_time, pose(gait.mean), (cos[0], cos[1]), (sin[0], sin[1]),
+                           ramp_time=gait.ramp_time, cycles=gait.cycles, turns=(turns[0], turns[1]))
+    return KeyframeGait(name, gait.cycle_time, gait.times, tuple(pose(p) for p in gait.poses),
+                        cycles=gait.cycles)

@@ -1,9 +1,9 @@
 """``teleop_keyboard``: drive RRRobot from a terminal, as the paper's authors drove the prototype.
 
 Keys select gaits (published on the latched ``gait`` topic) -- built-in ones, and the gait
-library's (docs/gait-files.md: RRROBOT_GAIT_PATH and the installed library) in turn -- nudge the legs in ``manual``
-mode (``leg_targets``), and scale Gait 3's amplitude and frequency (parameters of the gait
-controller). On exit the robot is left holding its pose.
+library's in turn (docs/gait-files.md: RRROBOT_GAIT_PATH and the installed library) -- nudge
+the legs in ``manual`` mode (``leg_targets``), and scale Gait 3's amplitude and frequency
+(parameters of the gait controller). On exit the robot is left holding its pose.
 """
 
 from __future__ import annotations

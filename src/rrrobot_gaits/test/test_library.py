@@ -25,7 +25,7 @@ from rrrobot_gaits.library import (
     load_gait_file,
     parse_gait_file,
 )
-from rrrobot_gaits.periodic import FourierGait, KeyframeGait, export_builtin
+from rrrobot_gaits.periodic import FourierGait, KeyframeGait, export_builtin, mirrored
 from rrrobot_msgs_py.parameters import GAIT_CONTROLLER, defaults
 
 CYCLIC = ["yaw_bracket", "gait1", "gait1_prime", "gait2", "gait2_prime", "gait3", "translate"]
@@ -211,3 +211,54 @@ def test_best_towards_picks_the_fastest_along_a_direction(tmp_path: Path) -> Non
     assert library.best_towards((0.0, 5.0), max_yaw_rate=0.1).name == "north"  # type: ignore[union-attr]
     assert library.best_towards((1.0, 1.0)).name == "spin"  # type: ignore[union-attr]
     assert library.best_towards((-1.0, 0.0), max_yaw_rate=0.1) is None
+
+
+WINDING = FourierGait("spin", 0.8, (0.0, math.pi), ((0.1,), ()), ((), (0.2,)), ramp_time=0.5,
+                      turns=(-1, 2))
+
+
+def test_winding_gait_turns_smoothly_and_ends_whole_turns_on() -> None:
+    gait = replace(WINDING, cycles=3)
+    assert gait.duration == pytest.approx(3 * 0.8 + 0.5)
+    end = gait.reference(gait.duration + 0.2)
+    assert end.position == pytest.approx((-3 * 2 * math.pi, math.pi + 6 * 2 * math.pi), abs=1e-12)
+    assert end.velocity == pytest.approx((0.0, 0.0), abs=1e-12)
+    # Once ramped up, each leg turns at turns x 2 pi / T on average over a cycle.
+    a, b = gait.reference(1.0), gait.reference(1.8)
+    assert b.position[0] - a.position[0] == pytest.approx(-2 * math.pi, abs=1e-9)
+    h = 1e-6
+    for t in np.linspace(0.01, gait.duration - 0.01, 53):
+        ahead, behind, here = gait.reference(t + h), gait.reference(t - h), gait.reference(t)
+        numeric = (np.array(ahead.position) - np.array(behind.position)) / (2 * h)
+        np.testing.assert_allclose(here.velocity, numeric, atol=1e-5)
+        numeric_acc = (np.array(ahead.velocity) - np.array(behind.velocity)) / (2 * h)
+        np.testing.assert_allclose(here.acceleration, numeric_acc, atol=1e-3)
+
+
+def test_winding_gait_file_and_its_refusals() -> None:
+    gait_file = GaitFile("spin", WINDING)
+    text = dump_gait_file(gait_file)
+    assert "turns: [-1, 2]" in text
+    assert parse_gait_file(text).gait == WINDING
+    with pytest.raises(GaitFileError, match=r"^x:7: fourier.turns must be two integers"):
+        parse_gait_file(text.replace("turns: [-1, 2]", "turns: [1.5, 2]"), "x")
+    with pytest.raises(GaitFileError, match="needs ramp_time <= period"):
+        parse_gait_file(text.replace("ramp_time: 0.5", "ramp_time: 0.9"), "x")
+    mirror = mirrored(WINDING, "m", reflect_x=True, swap_legs=True)
+    assert mirror.turns == (-2, 1) and mirror.mean == pytest.approx((0.0, math.pi))
+
+
+def test_controller_joins_the_next_gait_after_a_winding_one_at_the_nearest_pose(tmp_path: Path) -> None:
+    write(tmp_path, GaitFile("spin", WINDING))
+    controller = GaitController("spin", cycles=4, library=GaitLibrary([tmp_path]))
+    controller.command(0.0, WINDING.mean, (0.0, 0.0))
+    end = controller.reference(10.0).position  # rests 4 turns and 8 turns on
+    assert end == pytest.approx((-8 * math.pi, math.pi + 16 * math.pi))
+    controller.select("gait3", 10.0, end)
+    assert controller.gait_time(10.0) == pytest.approx(-1.5 * math.pi / 2)  # leg 2: pi/2 at 1 rad/s peak
+    start = controller.reference(10.0 - controller.gait_time(10.0)).position
+    assert start == pytest.approx((-8 * math.pi, math.pi / 2 + 16 * math.pi))
+    # Within a turn the path is the plain one (no wrapping of ordinary moves).
+    controller.select("gait2_prime", 20.0, (0.0, 0.0))
+    start = controller.reference(20.0 - controller.gait_time(20.0)).position
+    assert start == pytest.approx((math.pi, math.pi))
