@@ -7,8 +7,9 @@ B (docs/paper-reproduction.md) sampled at cycle boundaries moves by the net loco
 cycle, whatever the rocking. :func:`measure` turns a run into :class:`Metrics`: each steady
 cycle's displacement turned into the heading at the cycle's start (base_link), averaged, per
 second; the net yaw per second; and the worst values of what the hardware and the model allow.
-:func:`evaluate` runs gait files through the offline closed loop (``run_offline``, the single-run
-simulator itself), in parallel on every core with :func:`evaluate_many`.
+:class:`Evaluator` runs gait files on the batched rollouts (the compiled closed loop, every core);
+:func:`run_gait_file` in the step-by-step single-run simulator, which the optimiser's winner is
+checked against.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ import math
 import os
 import tempfile
 from collections.abc import Callable, Mapping, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult, run_offline
+from rrrobot_bringup.rollouts import RolloutResult
 from rrrobot_gaits.library import GaitFile, Performance, dump_gait_file
 from rrrobot_sim import configure as sim_configure
 
@@ -162,80 +163,95 @@ def gait_period_and_ramp(gait_file: GaitFile) -> tuple[float, float]:
     return gait_file.gait.period, float(getattr(gait_file.gait, "ramp_time", 0.0))
 
 
+def gait_config(gait_file: GaitFile, config: RunConfig, directory: Path) -> RunConfig:
+    """``config`` running ``gait_file`` as a library gait: the file written to ``directory``
+    and selected by name through ``gait_path``, exactly as a user selects it."""
+    directory.mkdir(parents=True, exist_ok=True)
+    (directory / f"{gait_file.name}.yaml").write_text(dump_gait_file(gait_file))
+    return RunConfig.from_cli([], [], {"gait": gait_file.name, "cycles": 0, "gait_path": str(directory)},
+                              base={f"{node}.{name}": value for node, table in config.values.items()
+                                    for name, value in table.items()
+                                    if not (node == "gait_controller" and name == "gait")})
+
+
 def run_gait_file(gait_file: GaitFile, config: RunConfig, window: Window,
                   directory: Path) -> tuple[Metrics, RunResult]:
-    """Run ``gait_file`` as a library gait (written to ``directory``, selected by name through
-    ``gait_path``, exactly as a user selects it) and measure it."""
-    path = directory / f"{gait_file.name}.yaml"
-    path.write_text(dump_gait_file(gait_file))
-    run_config = RunConfig.from_cli([], [], {"gait": gait_file.name, "cycles": 0,
-                                             "gait_path": str(directory)},
-                                    base={f"{node}.{name}": value
-                                          for node, table in config.values.items()
-                                          for name, value in table.items()
-                                          if not (node == "gait_controller" and name == "gait")})
+    """Run ``gait_file`` in the single-run simulator, step by step (``run_offline``, the
+    readable reference of the compiled loop the rollouts use), and measure it."""
+    run_config = gait_config(gait_file, config, directory)
     period, ramp = gait_period_and_ramp(gait_file)
     result = run_offline(run_config, window.duration(period, ramp))
     return measure(result, period, ramp, window), result
 
 
-_WORKER_DIRECTORY: Path | None = None
-
-
-def _worker_directory() -> Path:
-    global _WORKER_DIRECTORY
-    if _WORKER_DIRECTORY is None:
-        _WORKER_DIRECTORY = Path(tempfile.mkdtemp(prefix="rrrobot-gaits-"))
-    return _WORKER_DIRECTORY
-
-
-def _evaluate_one(job: tuple[GaitFile, RunConfig, Window]) -> Metrics:
-    gait_file, config, window = job
-    directory = _worker_directory() / f"{os.getpid()}"
-    directory.mkdir(exist_ok=True)
-    for stale in directory.glob("*.yaml"):  # one candidate at a time in the library it reads
-        stale.unlink()
-    return run_gait_file(gait_file, config, window, directory)[0]
-
-
-def evaluate(gait_file: GaitFile, config: RunConfig, window: Window) -> Metrics:
-    """The metrics of one gait file (in this process)."""
-    return _evaluate_one((gait_file, config, window))
+def result_of_rollout(config: RunConfig, rollout: RolloutResult) -> RunResult:
+    """The RunResult of a rollout run with ``sample_every`` 1 (every sample)."""
+    s = rollout.samples
+    friction = rollout.summary.get("peak_friction_ratio", math.nan)
+    return RunResult(config=config, time=s["time"], legs=s["legs"], leg_rates=s["leg_rates"],
+                     roll=s["roll"], yaw=s["yaw"], reference=s["reference"], torque=s["torque"],
+                     odom=s["odom"], wall_seconds=0.0, pitch=s.get("pitch"), position=s.get("position"),
+                     peak_friction_ratio=float(friction), stopped=rollout.stopped)
 
 
 class Evaluator:
-    """Evaluates batches of gait files on ``workers`` processes (default: every core)."""
+    """Measures batches of gait files on the batched rollouts (``run_rollouts``: the compiled
+    closed loop on ``workers`` processes, default every core, or on Ray at ``ray_address``).
 
-    def __init__(self, config: RunConfig, window: Window, workers: int | None = None) -> None:
+    Each candidate's file goes to a directory of its own under a temporary directory the
+    evaluator holds while it is open (``with``)."""
+
+    def __init__(self, config: RunConfig, window: Window, workers: int | None = None,
+                 ray_address: str | None = None) -> None:
         self.config = config
         self.window = window
         self.workers = max(1, workers or os.cpu_count() or 1)
-        self._pool: ProcessPoolExecutor | None = None
+        self.ray_address = ray_address
+        self._directory: tempfile.TemporaryDirectory[str] | None = None
+        self._count = 0
 
     def __enter__(self) -> Evaluator:
-        if self.workers > 1:
-            import multiprocessing
-
-            self._pool = ProcessPoolExecutor(self.workers, mp_context=multiprocessing.get_context("fork"))
+        self._directory = tempfile.TemporaryDirectory(prefix="rrrobot-gaits-")
         return self
 
     def __exit__(self, *exc: object) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
+        if self._directory is not None:
+            self._directory.cleanup()
+            self._directory = None
 
     def map(self, gait_files: Sequence[GaitFile], configs: Sequence[RunConfig] | None = None,
             done: Callable[[int], None] | None = None) -> list[Metrics]:
         """Metrics of each file, in order, each on its config (default: the evaluator's);
-        ``done(k)`` after each finished one."""
-        jobs = [(f, c, self.window) for f, c in zip(
-            gait_files, configs or [self.config] * len(gait_files), strict=True)]
+        ``done(k)`` after each batch of ``4 x workers``."""
+        from rrrobot_bringup.rollouts import Rollout, run_rollouts
+
+        if self._directory is None:
+            raise RuntimeError("an Evaluator measures inside its with block")
+        root = Path(self._directory.name)
+        jobs = []
+        for gait_file, config in zip(gait_files, configs or [self.config] * len(gait_files), strict=True):
+            self._count += 1
+            run_config = gait_config(gait_file, config, root / f"candidate{self._count}")
+            period, ramp = gait_period_and_ramp(gait_file)
+            jobs.append((run_config, period, ramp))
         results: list[Metrics] = []
-        mapped = self._pool.map(_evaluate_one, jobs) if self._pool else map(_evaluate_one, jobs)
-        for metrics in mapped:
-            results.append(metrics)
+        batch = 4 * self.workers
+        for begin in range(0, len(jobs), batch):
+            chunk = jobs[begin:begin + batch]
+            rollouts = [Rollout(c, self.window.duration(period, ramp), sample_every=1)
+                        for c, period, ramp in chunk]
+            outcomes = run_rollouts(rollouts, workers=self.workers, ray_address=self.ray_address)
+            for (c, period, ramp), outcome in zip(chunk, outcomes, strict=True):
+                results.append(measure(result_of_rollout(c, outcome), period, ramp, self.window))
             if done is not None:
                 done(len(results))
         return results
+
+
+def evaluate(gait_file: GaitFile, config: RunConfig, window: Window) -> Metrics:
+    """The metrics of one gait file (on the rollouts, in this process)."""
+    with Evaluator(config, window, workers=1) as evaluator:
+        return evaluator.map([gait_file])[0]
 
 
 def renamed(gait_file: GaitFile, name: str) -> GaitFile:

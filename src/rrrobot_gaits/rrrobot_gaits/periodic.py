@@ -20,10 +20,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+from numpy.typing import NDArray
+
 from rrrobot_gaits.gaits import (
     Gait,
     GaitError,
     LegReference,
+    References,
     SequenceGait,
     SinusoidGait,
     SquareGait,
@@ -31,6 +35,7 @@ from rrrobot_gaits.gaits import (
     cubic_move,
     make_gait,
     ramp_envelope,
+    ramp_envelopes,
     transition_time,
 )
 
@@ -143,6 +148,36 @@ class FourierGait(Gait):
                          spin * de + dde * s + 2.0 * de * ds + e * dds))
         return LegReference((legs[0][0], legs[1][0]), (legs[0][1], legs[1][1]),
                             (legs[0][2], legs[1][2]))
+
+    def references(self, times: NDArray[np.float64]) -> References:
+        """:meth:`reference` at each time, by the same formulas on arrays."""
+        t = np.asarray(times, dtype=np.float64)
+        e, de, dde = ramp_envelopes(t, self.ramp_time,
+                                    self.cycles * self.cycle_time if self.cycles else None)
+        turning = (np.array([self.phase_time(float(v)) for v in t]) if any(self.turns)
+                   else np.zeros(len(t)))
+        w = 2.0 * math.pi / self.cycle_time
+        rows = np.empty((len(t), 6))
+        for leg in (0, 1):
+            value, rate, acceleration = np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t))
+            for k, c in enumerate(self.cos[leg], start=1):
+                kw = k * w
+                ck, sk = np.cos(kw * t), np.sin(kw * t)
+                value += c * ck
+                rate -= c * kw * sk
+                acceleration -= c * kw * kw * ck
+            for k, sn in enumerate(self.sin[leg], start=1):
+                kw = k * w
+                ck, sk = np.cos(kw * t), np.sin(kw * t)
+                value += sn * sk
+                rate += sn * kw * ck
+                acceleration -= sn * kw * kw * sk
+            spin = 2.0 * math.pi * self.turns[leg] / self.cycle_time
+            rows[:, leg] = self.mean[leg] + spin * turning + e * value
+            rows[:, 2 + leg] = spin * e + de * value + e * rate
+            rows[:, 4 + leg] = spin * de + dde * value + 2.0 * de * rate + e * acceleration
+        rows[t <= 0.0] = (*self.start_pose, 0.0, 0.0, 0.0, 0.0)
+        return rows
 
 
 def _ramp_integral(u: float) -> float:
