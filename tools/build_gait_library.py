@@ -19,10 +19,9 @@ import argparse
 import math
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
-from rrrobot_bringup.gait_eval import Metrics, Window, base_config, evaluate
+from rrrobot_bringup.gait_eval import Evaluator, Metrics, Window, base_config, evaluate
 from rrrobot_bringup.optimize import (
     FourierSpace,
     Objective,
@@ -41,9 +40,9 @@ PICTURES = ROOT / "docs" / "gaits"
 
 SEARCHES = {
     # name: (objective, harmonics, population, generations, seed)
-    "roll_forward": (Objective(kind="translate", direction=(1.0, 0.0)), 3, 16, 60, 2),
-    "roll_left": (Objective(kind="translate", direction=(0.0, 1.0)), 2, 12, 25, 1),
-    "turn_left": (Objective(kind="turn", sense=1.0), 2, 12, 25, 1),
+    "roll_forward": (Objective(kind="translate", direction=(1.0, 0.0)), 2, 12, 30, 1),
+    "roll_left": (Objective(kind="translate", direction=(0.0, 1.0)), 2, 12, 30, 1),
+    "turn_left": (Objective(kind="turn", sense=1.0), 2, 12, 30, 1),
 }
 MIRRORS = {
     # name: (source, swap_legs, reflect_x, objective, predicted (vx, vy, yaw) signs)
@@ -102,7 +101,8 @@ def main() -> int:
         (PICTURES / f"{name}.yaml").replace(LIBRARY / f"{name}.yaml")
         verified[name] = v
         print(f"{name}: {v.check.velocity[0] * 1e3:+.4f} {v.check.velocity[1] * 1e3:+.4f} mm/s, "
-              f"yaw {v.check.yaw_rate * 1e3:+.3f} mrad/s, mismatch {v.mismatch:.2%}")
+              f"yaw {v.check.yaw_rate * 1e3:+.3f} mrad/s, rollouts vs single run {v.mismatch:.1e}, "
+              f"settling {v.settling:.2f}")
     for name, (source, swap, reflect, objective_text, signs) in MIRRORS.items():
         if source not in verified:
             continue
@@ -110,7 +110,9 @@ def main() -> int:
         assert isinstance(original.gait_file.gait, FourierGait)
         gait = mirrored(original.gait_file.gait, name, swap_legs=swap, reflect_x=reflect)
         description = f"{DESCRIPTIONS[name]}; measured, not copied"
-        v = verify(GaitFile(name, gait, description), original.check, config, objective_text)
+        with Evaluator(config, Window()) as evaluator:
+            search = evaluator.map([GaitFile(name, gait)])[0]
+        v = verify(GaitFile(name, gait, description), search, config, objective_text)
         o = original.check
         predicted = (signs[0] * o.velocity[0], signs[1] * o.velocity[1], signs[2] * o.yaw_rate)
         error = max(abs(a - b) for a, b in zip(predicted, (*v.check.velocity, v.check.yaw_rate),
@@ -119,7 +121,6 @@ def main() -> int:
                  f"Predicted (vx, vy, yaw rate) = ({predicted[0] * 1e3:+.5f} mm/s, "
                  f"{predicted[1] * 1e3:+.5f} mm/s, {predicted[2] * 1e3:+.4f} mrad/s); the "
                  f"simulation differs from it by at most {error:.2e} (SI units).")
-        v = replace(v, search=v.check)
         report(v, PICTURES, None, notes)
         (PICTURES / f"{name}.yaml").replace(LIBRARY / f"{name}.yaml")
         verified[name] = v

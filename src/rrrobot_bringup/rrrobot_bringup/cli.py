@@ -354,7 +354,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"rrrobot optimize --objective {objective.describe()}, {args.harmonics} harmonics, seed "
         f"{args.seed}, population {args.population} x {args.generations} generations")
     gait_file = GaitFile(args.name, best.gait, description)
-    verified = verify(gait_file, best.metrics, config, objective.describe(),
+    verified = verify(gait_file, best.metrics, config, objective.describe(), window=settings.window,
                       robustness=args.robustness, workers=args.workers)
     paths = report(verified, args.out, outcome.history.best_feasible)
     m = verified.check
@@ -363,15 +363,16 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     print(f"  velocity (base_link)     {m.velocity[0] * 1e3:+.4f} {m.velocity[1] * 1e3:+.4f} mm/s "
           f"(speed {m.speed * 1e3:.4f} mm/s)")
     print(f"  yaw rate                 {m.yaw_rate * 1e3:+.3f} mrad/s")
-    print(f"  search vs re-simulation  {verified.mismatch:.2%}")
+    print(f"  rollouts vs single run   {verified.mismatch:.2e} (same window), "
+          f"{verified.settling:.2%} against the long window")
     for path in paths:
         print(f"  wrote                    {path}")
     if not best.feasible:
         print("rrrobot optimize: no candidate met every constraint", file=sys.stderr)
         return 1
     if verified.mismatch > MATCH_TOLERANCE:
-        print(f"rrrobot optimize: the re-simulation differs by {verified.mismatch:.1%}",
-              file=sys.stderr)
+        print(f"rrrobot optimize: the single-run simulator differs from the search by "
+              f"{verified.mismatch:.2e}", file=sys.stderr)
         return 1
     return 0
 

@@ -49,7 +49,7 @@ class FourierSpace:
     harmonics: int = 2
     turns: tuple[int, int] = (0, 0)
     period_range: tuple[float, float] = (0.4, 3.0)
-    amplitude: float = 3.5
+    amplitude: float = 1.5
     mean_range: tuple[float, float] = (-math.pi / 2, 3 * math.pi / 2)
     ramp_time: float = 1.0
     step: float = 0.005
@@ -63,6 +63,14 @@ class FourierSpace:
     @property
     def size(self) -> int:
         return 3 + 4 * self.harmonics
+
+    @property
+    def steps(self) -> list[float]:
+        """Relative step of each code entry: the means a third of the period's, the
+        coefficients a fifth (a fifth of the step is 0.03 rad at sigma 0.05, which changes
+        a leg's peak speed by about 0.25 rad/s at 8 rad/s: more would put most samples past
+        the speed limit a fast gait sits at)."""
+        return [1.0, 1.0 / 3.0, 1.0 / 3.0] + [0.2] * (4 * self.harmonics)
 
     def decode(self, x: Sequence[float], name: str) -> FourierGait:
         u = np.clip(np.asarray(x, dtype=float), 0.0, 1.0)
@@ -233,10 +241,10 @@ SCAN_OFFSETS = tuple((a * math.pi / 4, b * math.pi / 4)
                      for a, b in ((0, 2), (2, 0), (2, 2), (0, 0), (1, 1), (3, 3), (4, 2), (2, 4)))
 """Leg 2's phase lead and the legs' mean poses (rad) of the scan's grid."""
 SCAN_TURNS = ((1, 1), (-1, -1), (1, -1), (-1, 1))
-SCAN_WINDING_MEANS = tuple((0.0, b * math.pi / 4) for b in (0, 2, 4, 6))
+SCAN_WINDING_MEANS = tuple((0.0, b * math.pi / 4) for b in range(8))
 SCAN_WINDING_PERIOD = 0.8
-"""The scan's winding gaits: each leg one turn per 0.8 s (7.9 rad/s), leg 2 a quarter turn
-apart at a time."""
+"""The scan's winding gaits: each leg one turn per 0.8 s (7.9 rad/s), leg 2 an eighth of a
+turn apart at a time."""
 
 
 def scan_gaits(space: FourierSpace, name: str) -> list[FourierGait]:
@@ -300,7 +308,7 @@ def optimize(settings: Settings, config: RunConfig, *, workers: int | None = Non
         space = replace(space, turns=start.turns)  # the start's winding is kept
         es = cma.CMAEvolutionStrategy(list(space.encode(start)), settings.sigma, {
             "seed": settings.seed, "popsize": settings.population, "bounds": [0.0, 1.0],
-            "maxiter": settings.generations, "verbose": -9})
+            "maxiter": settings.generations, "verbose": -9, "CMA_stds": space.steps})
         for _ in range(settings.generations):
             codes = es.ask()
             gaits = [space.decode(x, settings.name) for x in codes]
@@ -333,17 +341,20 @@ def describe_metrics(m: Metrics) -> dict[str, Any]:
 
 CHECK_WINDOW = Window(settle=6.0, measure=12.0)
 """The re-simulation's window: twice the settling, three times the measurement of the search."""
-MATCH_TOLERANCE = 0.02
-"""Largest relative difference between the search's evaluation and the re-simulation accepted."""
+MATCH_TOLERANCE = 1e-6
+"""Largest relative difference accepted between the search's evaluation (the compiled batched
+rollouts) and the step-by-step single-run simulator's over the same window."""
 
 
 @dataclass
 class Verified:
-    """A gait file with its measurements: the search's, the re-simulation's, the perturbed
-    bodies' (label -> metrics) and the re-simulated run itself."""
+    """A gait file with its measurements: the search's (batched rollouts), the single-run
+    simulator's over the same window (``replay``) and over :data:`CHECK_WINDOW` (``check``,
+    the file's performance), the perturbed bodies' (label -> metrics) and the checked run."""
 
     gait_file: GaitFile
     search: Metrics
+    replay: Metrics
     check: Metrics
     robustness: dict[str, Metrics]
     run: Any
@@ -351,16 +362,28 @@ class Verified:
 
     @property
     def mismatch(self) -> float:
+        """Relative difference of the search's figures and the single-run simulator's over
+        the same window: the two engines agree or the optimiser measured something else."""
+        from rrrobot_bringup.gait_report import relative_difference
+
+        return relative_difference(self.search, self.replay)
+
+    @property
+    def settling(self) -> float:
+        """Relative difference of the search's figures and the longer window's: how much the
+        short window's settling leaves in."""
         from rrrobot_bringup.gait_report import relative_difference
 
         return relative_difference(self.search, self.check)
 
 
 def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: str, *,
-           robustness: float = 0.1, workers: int | None = None) -> Verified:
-    """Re-simulate ``gait_file`` in the offline single-run simulator over :data:`CHECK_WINDOW`
-    (its figures become the file's ``performance``), and measure it on bodies with each body
-    parameter ``robustness`` (relative) above and below its value."""
+           window: Window | None = None, robustness: float = 0.1,
+           workers: int | None = None) -> Verified:
+    """Re-simulate ``gait_file`` in the step-by-step single-run simulator over the search's
+    ``window`` and over :data:`CHECK_WINDOW` (whose figures become the file's
+    ``performance``), and measure it on bodies with each body parameter ``robustness``
+    (relative) above and below its value (on the rollouts)."""
     import tempfile
     from dataclasses import replace
     from pathlib import Path
@@ -374,6 +397,7 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
     )
 
     with tempfile.TemporaryDirectory(prefix="rrrobot-verify-") as directory:
+        replay, _ = run_gait_file(gait_file, config, window or Window(), Path(directory))
         check, run = run_gait_file(gait_file, config, CHECK_WINDOW, Path(directory))
     body = resolved_body(config)
     labels, configs = [], []
@@ -384,7 +408,7 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
     with Evaluator(config, Window(), workers) as evaluator:
         perturbed = evaluator.map([gait_file] * len(configs), configs)
     performance = check.performance(measured_parameters(config), objective)
-    return Verified(replace(gait_file, performance=performance), search, check,
+    return Verified(replace(gait_file, performance=performance), search, replay, check,
                     dict(zip(labels, perturbed, strict=True)), run)
 
 
@@ -407,10 +431,15 @@ def report(verified: Verified, out: Any, history: Sequence[float] | None = None,
     first, _ = CHECK_WINDOW.cycles_of(period, ramp)
     figure = plot_gait(verified.run, f, out / f"{f.name}.png", first * period, history)
     sections: dict[str, Any] = {
-        "Measured (rolling model)": {"search (short window)": verified.search,
-                                     "re-simulation (the file's performance)": verified.check},
-        "Agreement": f"Relative difference between the search's evaluation and the re-simulation: "
-                     f"{verified.mismatch:.2%} (accepted up to {MATCH_TOLERANCE:.0%}).",
+        "Measured (rolling model)": {
+            "search (batched rollouts, short window)": verified.search,
+            "single-run simulator, same window": verified.replay,
+            "single-run simulator, long window (the file's performance)": verified.check},
+        "Agreement": f"The step-by-step single-run simulator and the optimiser's batched rollouts "
+                     f"over the same window differ by {verified.mismatch:.2e} (relative; accepted "
+                     f"up to {MATCH_TOLERANCE:.0e}); the longer window ({CHECK_WINDOW.settle:g} s "
+                     f"settling, {CHECK_WINDOW.measure:g} s measured) differs from the search's "
+                     f"by {verified.settling:.2%}: what the short window's settling leaves in.",
     }
     if verified.robustness:
         sections["Robustness: each body parameter changed alone"] = verified.robustness

@@ -118,7 +118,7 @@ def test_fourier_space_codes_round_trip() -> None:
                                    atol=1e-12)
         assert again.mean == pytest.approx(gait.mean) and again.period == pytest.approx(gait.period)
         assert round(gait.period / space.step) * space.step == pytest.approx(gait.period, abs=1e-12)
-    assert len(scan_gaits(space, "s")) == 7 * 8 + 4 * 4
+    assert len(scan_gaits(space, "s")) == 7 * 8 + 4 * 8
 
 
 def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_path: Path) -> None:
@@ -132,8 +132,9 @@ def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_pa
     assert first.evaluations == 1 + 8 and first.best.feasible
     assert first.best.metrics.velocity[1] > 2e-4
     verified = verify(GaitFile("left_test", first.best.gait), first.best.metrics, config,
-                      "translate 0 1", robustness=0.0, workers=1)
-    assert verified.mismatch < 0.02  # the longer re-simulation agrees with the search
+                      "translate 0 1", window=SHORT, robustness=0.0, workers=1)
+    assert verified.mismatch < 1e-9  # the step-by-step simulator agrees with the rollouts
+    assert verified.settling < 0.05  # and the short window with the long one
     paths = report(verified, tmp_path, first.history.best_feasible)
     loaded = load_gait_file(paths[0])
     assert loaded.performance is not None and loaded.performance.objective == "translate 0 1"

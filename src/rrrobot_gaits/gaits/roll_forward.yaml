@@ -1,26 +1,26 @@
 format: 1
 name: roll_forward
 description: translates forward (+x in base_link) on the rolling model. rrrobot optimize --objective translate
-  1 0, 3 harmonics, seed 2, population 16 x 60 generations
-period: 0.8
-ramp_time: 0.8
+  1 0, 2 harmonics, seed 1, population 12 x 30 generations
+period: 0.725
+ramp_time: 0.725
 fourier:
-  mean: [0.0, 3.141592653589793]
+  mean: [-0.046904725034141004, 3.1254361513003985]
   turns: [-1, -1]
   leg1:
-    cos: []
-    sin: []
+    cos: [-0.1106135674294697, -0.039397985482134384]
+    sin: [-0.02163971354655958, 0.028769301735214803]
   leg2:
-    cos: []
-    sin: []
+    cos: [0.028240165928112737, 0.009332122000474008]
+    sin: [-0.035419043452899035, -0.006578179957188429]
 performance:
-  velocity: [0.0002512577643224791, 6.092459682966848e-06]
-  yaw_rate: -3.8057753599015274e-08
+  velocity: [0.00028289882634273877, 6.388303807966168e-06]
+  yaw_rate: -4.408521274991792e-05
   objective: translate 1 0
-  peak_friction_ratio: 0.015038548255855301
-  peak_torque: 0.24230544066756182
-  peak_leg_speed: 7.931797627522403
-  min_leg_clearance: 0.10177798614408852
+  peak_friction_ratio: 0.02266266951452103
+  peak_torque: 1.0
+  peak_leg_speed: 9.982103284406266
+  min_leg_clearance: 0.10177782045610938
   parameters:
     model: rolling
     body_mass: 3.0

@@ -170,6 +170,9 @@ def _shown(node: yaml.Node) -> str:
         "a list" if isinstance(node, yaml.SequenceNode) else "a mapping")
 
 
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+"""libyaml's parser where PyYAML has it (ten times faster; the same nodes and marks)."""
+
 TOP_KEYS = ("format", "name", "period")
 OPTIONAL_KEYS = ("description", "fourier", "keyframes", "ramp_time", "performance")
 PERFORMANCE_KEYS = ("velocity", "yaw_rate")
@@ -181,7 +184,7 @@ def parse_gait_file(text: str, origin: str = "<gait file>") -> GaitFile:
     """The gait file in ``text``; GaitFileError (``origin:line: reason``) if it is not one."""
     reader = _Reader(origin)
     try:
-        root = yaml.compose(text, Loader=yaml.SafeLoader)
+        root = yaml.compose(text, Loader=_LOADER)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         line = f"{mark.line + 1}: " if mark is not None else ""
@@ -284,13 +287,20 @@ def _performance(reader: _Reader, node: yaml.Node) -> Performance:
         **optional)
 
 
+_READ: dict[tuple[str, str], GaitFile] = {}
+"""Files already read, by (origin, text): a controller is built per run, the files rarely change."""
+
+
 def load_gait_file(path: str | os.PathLike[str]) -> GaitFile:
     """The gait file at ``path``; GaitFileError if it is unreadable or invalid."""
     try:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise GaitFileError(f"{path}: cannot read: {exc}") from exc
-    return parse_gait_file(text, str(path))
+    key = (str(path), text)
+    if key not in _READ:
+        _READ[key] = parse_gait_file(text, str(path))
+    return _READ[key]
 
 
 # -- writing --------------------------------------------------------------------------------
