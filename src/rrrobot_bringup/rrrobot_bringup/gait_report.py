@@ -21,7 +21,7 @@ from rrrobot_gaits.library import GaitFile
 def plot_gait(result: RunResult, gait_file: GaitFile, path: Path,
               steady_from: float, history: Sequence[float] | None = None) -> Path:
     """Shape-space loop, x-y path, attitude loops (and the search's progress) of one run."""
-    panels = 5 if history is not None else 4
+    panels = 6 if history is not None else 5
     fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels, 4.0))
     t = result.time
     steady = t >= steady_from
@@ -30,12 +30,15 @@ def plot_gait(result: RunResult, gait_file: GaitFile, path: Path,
     loop_t = np.linspace(steady_from, steady_from + period, 400)
     ref = np.array([gait.reference(float(s)).position for s in loop_t])
     ax = axes[0]
-    ax.plot(ref[:, 0], ref[:, 1], "k:", lw=1.0, label="reference")
     one = steady & (t <= steady_from + period)
-    ax.plot(result.legs[one, 0], result.legs[one, 1], lw=1.4, label="legs (one steady cycle)")
-    ax.plot(ref[:1, 0], ref[:1, 1], "go")
-    ax.set(xlabel=r"$\phi_1$ [rad]", ylabel=r"$\phi_2$ [rad]", title="Shape-space loop")
-    ax.set_aspect("equal", adjustable="datalim")
+    # Angles modulo a turn (the shape space is a torus): a winding gait's loop closes there.
+    ax.plot(_wrapped(ref[:, 0]), _wrapped(ref[:, 1]), "k.", ms=1.0, label="reference")
+    ax.plot(_wrapped(result.legs[one, 0]), _wrapped(result.legs[one, 1]), ".", ms=2.0,
+            label="legs (one steady cycle)")
+    ax.plot(_wrapped(ref[:1, 0]), _wrapped(ref[:1, 1]), "go")
+    ax.set(xlabel=r"$\phi_1$ mod $2\pi$ [rad]", ylabel=r"$\phi_2$ mod $2\pi$ [rad]",
+           title="Shape-space loop", xlim=(-math.pi, math.pi), ylim=(-math.pi, math.pi))
+    ax.set_aspect("equal")
     ax.legend(fontsize=7)
     ax = axes[1]
     assert result.position is not None and result.pitch is not None
@@ -50,15 +53,16 @@ def plot_gait(result: RunResult, gait_file: GaitFile, path: Path,
     yaw = np.unwrap(result.yaw)
     trend = np.polyfit(t[steady], yaw[steady], 1) if np.count_nonzero(steady) > 2 else (0.0, 0.0)
     yaw_detrended = yaw - np.polyval(trend, t)
-    for ax, (a, b, la, lb) in zip(axes[2:4], (
+    for ax, (a, b, la, lb) in zip(axes[2:5], (
             (result.roll, result.pitch, "roll", "pitch"),
+            (result.roll, yaw_detrended, "roll", "yaw - trend"),
             (result.pitch, yaw_detrended, "pitch", "yaw - trend")), strict=True):
         ax.plot(a * 1e3, b * 1e3, lw=0.4, color="0.7", label="whole run")
         ax.plot(a[steady] * 1e3, b[steady] * 1e3, lw=1.2, label="steady")
         ax.set(xlabel=f"{la} [mrad]", ylabel=f"{lb} [mrad]", title=f"Attitude loop {la}-{lb}")
         ax.legend(fontsize=7)
     if history is not None:
-        ax = axes[4]
+        ax = axes[5]
         ax.plot(np.arange(1, len(history) + 1), np.array(history) * 1e3, "o-", ms=3)
         ax.set(xlabel="generation", ylabel="best feasible score [mm/s]", title="CMA-ES")
     fig.suptitle(gait_file.name)
@@ -67,6 +71,11 @@ def plot_gait(result: RunResult, gait_file: GaitFile, path: Path,
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _wrapped(angles: np.ndarray) -> np.ndarray:
+    """Angles in [-pi, pi)."""
+    return np.asarray((angles + math.pi) % (2.0 * math.pi) - math.pi)
 
 
 def metrics_table(rows: Mapping[str, Metrics]) -> str:

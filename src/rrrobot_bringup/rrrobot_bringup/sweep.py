@@ -51,6 +51,9 @@ class Row:
     value: float
     gait: str
     metrics: Metrics
+    feasible: bool
+    """Whether the run kept every constraint of :class:`rrrobot_bringup.optimize.Limits` on
+    its body (leg speed, clearance, friction, tracking)."""
     reoptimized: bool = False
 
 
@@ -82,6 +85,12 @@ def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
         raise GaitError(f"factors must be positive, got {list(factors)}")
     body = resolved_body(config)
     bodies = [(p, f, with_body(config, **{p: body[p] * f})) for p in parameters for f in factors]
+
+    def limits_of(c: RunConfig) -> Limits:
+        sim = c.simulator
+        return Limits(max_leg_speed=sim["max_leg_speed"], leg_length=sim["leg_length"],
+                      friction_coefficient=sim["friction_coefficient"])
+
     jobs = [(p, f, c, g) for p, f, c in bodies for g in gait_files]
     names = {g.name for g in gait_files}
     missing = set(reoptimize) - names
@@ -93,8 +102,8 @@ def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
     with Evaluator(config, window, workers) as evaluator:
         metrics = evaluator.map([j[3] for j in jobs], [j[2] for j in jobs],
                                 done=lambda k: progress(k, total) if progress else None)
-    for (p, f, _, g), m in zip(jobs, metrics, strict=True):
-        rows.append(Row(p, f, body[p] * f, g.name, m))
+    for (p, f, c, g), m in zip(jobs, metrics, strict=True):
+        rows.append(Row(p, f, body[p] * f, g.name, m, limits_of(c).feasible(m)))
     done = len(jobs)
     for name in reoptimize:
         gait_file = next(g for g in gait_files if g.name == name)
@@ -104,9 +113,7 @@ def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
         space = FourierSpace(harmonics=max(len(c) for c in (*gait_file.gait.cos, *gait_file.gait.sin)),
                              step=config.step_ns / 1e9)
         for p, f, c in bodies:
-            sim = c.simulator
-            limits = Limits(max_leg_speed=sim["max_leg_speed"], leg_length=sim["leg_length"],
-                            friction_coefficient=sim["friction_coefficient"])
+            limits = limits_of(c)
             settings = Settings(name=name, objective=objective, space=space, limits=limits,
                                 window=window, population=population, generations=generations,
                                 sigma=0.1, seed=1, start=gait_file.gait)
@@ -117,7 +124,8 @@ def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
 
             outcome = optimize(settings, c, workers=workers, progress=step)
             done += population * generations
-            rows.append(Row(p, f, body[p] * f, f"{name} (re-optimised)", outcome.best.metrics, True))
+            rows.append(Row(p, f, body[p] * f, f"{name} (re-optimised)", outcome.best.metrics,
+                            outcome.best.feasible, True))
     return rows
 
 
@@ -126,9 +134,9 @@ def write_csv(rows: Sequence[Row], path: Path) -> Path:
     with path.open("w", newline="") as stream:
         writer = csv.writer(stream)
         first = describe_metrics(rows[0].metrics) if rows else {}
-        writer.writerow(["parameter", "factor", "value", "gait", "reoptimized", *first])
+        writer.writerow(["parameter", "factor", "value", "gait", "reoptimized", "feasible", *first])
         for r in rows:
-            writer.writerow([r.parameter, r.factor, r.value, r.gait, r.reoptimized,
+            writer.writerow([r.parameter, r.factor, r.value, r.gait, r.reoptimized, r.feasible,
                              *describe_metrics(r.metrics).values()])
     return path
 
@@ -139,7 +147,8 @@ FIGURES = (("speed_mm_s", "translation speed [mm/s]", "sweep_speed.png"),
 
 
 def plot_sweep(rows: Sequence[Row], out: Path) -> list[Path]:
-    """One figure per quantity, one panel per body parameter, one line per gait."""
+    """One figure per quantity, one panel per body parameter, one line per gait; a cross marks
+    a run that broke a constraint on its body."""
     parameters = list(dict.fromkeys(r.parameter for r in rows))
     gaits = list(dict.fromkeys(r.gait for r in rows))
     paths = []
@@ -149,9 +158,12 @@ def plot_sweep(rows: Sequence[Row], out: Path) -> list[Path]:
         fig, axes = plt.subplots(lines, columns, figsize=(4.0 * columns, 3.2 * lines), squeeze=False)
         for ax, parameter in zip(axes.ravel(), parameters, strict=False):
             for gait in gaits:
-                points = sorted((r.value, describe_metrics(r.metrics)[key]) for r in rows
+                points = sorted((r.value, describe_metrics(r.metrics)[key], r.feasible) for r in rows
                                 if r.parameter == parameter and r.gait == gait)
                 ax.plot([p[0] for p in points], [p[1] for p in points], "o-", ms=3, label=gait)
+                broken = [p for p in points if not p[2]]
+                if broken:
+                    ax.plot([p[0] for p in broken], [p[1] for p in broken], "kx", ms=7)
             ax.set(xlabel=parameter, ylabel=label)
         for ax in axes.ravel()[len(parameters):]:
             ax.axis("off")

@@ -153,8 +153,28 @@ def test_sweep_rows_and_table(tmp_path: Path) -> None:
     # Lighter legs move the body less: the sideways speed drops.
     assert rows[0].metrics.velocity[1] < rows[1].metrics.velocity[1]
     text = write_csv(rows, tmp_path / "s.csv").read_text().splitlines()
-    assert text[0].startswith("parameter,factor,value,gait,reoptimized,vx_mm_s") and len(text) == 3
+    assert text[0].startswith("parameter,factor,value,gait,reoptimized,feasible,vx_mm_s")
+    assert len(text) == 3 and all(r.feasible for r in rows)
     assert with_body(config, hull_radius=0.25).simulator["hull_com_depth"] == pytest.approx(0.075)
     with pytest.raises(GaitError, match="sweepable"):
         sweep(files, config, parameters=("wheel_count",))
 
+
+
+def test_optimize_and_sweep_commands(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from rrrobot_bringup.cli import main
+
+    out = tmp_path / "gaits"
+    assert main(["optimize", "--name", "cli_gait", "--start", "gait3", "--population", "4",
+                 "--generations", "1", "--robustness", "0", "--settle", "1", "--measure", "1.3",
+                 "--workers", "1", "--out", str(out), "-q"]) == 0
+    printed = capsys.readouterr().out
+    assert "cli_gait: 5 runs" in printed and "rollouts vs single run   0.00e+00" in printed
+    gait_file = load_gait_file(out / "cli_gait.yaml")
+    assert gait_file.performance is not None and gait_file.performance.objective == "translate 1 0"
+    assert (out / "cli_gait.png").exists() and "## Agreement" in (out / "cli_gait.md").read_text()
+    assert main(["optimize", "--name", "gait3", "--out", str(out)]) == 2  # a built-in's name
+    assert main(["sweep", "--gaits", "gait3", "--parameters", "hull_mass", "--factors", "1.0",
+                 "--settle", "1", "--measure", "1.3", "--workers", "1", "--out", str(tmp_path / "s"),
+                 "-q"]) == 0
+    assert (tmp_path / "s" / "sweep.csv").read_text().count("gait3_exported") == 1
