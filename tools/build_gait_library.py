@@ -42,7 +42,7 @@ SEARCHES = {
     # name: (objective, harmonics, population, generations, seed)
     "roll_forward": (Objective(kind="translate", direction=(1.0, 0.0)), 2, 12, 30, 1),
     "roll_left": (Objective(kind="translate", direction=(0.0, 1.0)), 2, 12, 30, 1),
-    "turn_left": (Objective(kind="turn", sense=1.0), 2, 12, 30, 1),
+    "turn_left": (Objective(kind="turn", sense=1.0), 2, 12, 60, 1),
 }
 MIRRORS = {
     # name: (source, swap_legs, reflect_x, objective, predicted (vx, vy, yaw) signs)

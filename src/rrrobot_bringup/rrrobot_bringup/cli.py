@@ -457,6 +457,19 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_measurement_options(parser: argparse.ArgumentParser, out: str) -> None:
+    """What rrrobot optimize and sweep share: the measuring window, the cores, the output
+    directory, the parameters of the rolling model."""
+    parser.add_argument("--settle", type=float, default=3.0,
+                        help="seconds after the envelope before measuring (3)")
+    parser.add_argument("--measure", type=float, default=4.0, help="seconds of whole cycles measured (4)")
+    parser.add_argument("--workers", type=int, help="processes (default: every core)")
+    parser.add_argument("--out", default=out, help=f"output directory ({out}/)")
+    parser.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
+                        help=PARAMETER_HELP)
+    parser.add_argument("--quiet", "-q", action="store_true")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rrrobot", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -566,21 +579,17 @@ def build_parser() -> argparse.ArgumentParser:
     opt.add_argument("--generations", type=int, default=20)
     opt.add_argument("--sigma", type=float, default=0.08, help="initial step in the [0, 1] code")
     opt.add_argument("--seed", type=int, default=1)
-    opt.add_argument("--start", metavar="GAIT", help="start from this Fourier gait (library or gait3)")
+    opt.add_argument("--start", metavar="GAIT",
+                     help="start from this Fourier gait (library or gait3; default: the best of a "
+                          "scan of Gait 3's family and of winding gaits)")
     opt.add_argument("--max-leg-speed", type=float, default=0.0,
                      help="leg speed limit, rad/s (0: the motor's max_leg_speed, 10)")
     opt.add_argument("--clearance", type=float, default=0.01, help="least leg height above the floor, m")
     opt.add_argument("--tracking-error", type=float, default=0.2, help="largest leg tracking error, rad")
-    opt.add_argument("--settle", type=float, default=3.0, help="seconds after the envelope before measuring")
-    opt.add_argument("--measure", type=float, default=4.0, help="seconds of whole cycles measured")
     opt.add_argument("--robustness", type=float, default=0.1,
                      help="relative change of each body parameter in the robustness check (0.1)")
-    opt.add_argument("--workers", type=int, help="processes (default: every core)")
-    opt.add_argument("--out", default="gaits", help="output directory (gaits/)")
     opt.add_argument("--description", default="", help="the gait file's description")
-    opt.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
-                     help=PARAMETER_HELP)
-    opt.add_argument("--quiet", "-q", action="store_true")
+    _add_measurement_options(opt, "gaits")
     opt.set_defaults(func=cmd_optimize)
 
     swp = sub.add_parser("sweep", help="body parameters against gaits on the rolling model",
@@ -598,13 +607,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="re-optimise these gaits on every body (short CMA-ES from the gait)")
     swp.add_argument("--population", type=int, default=8, help="re-optimisation population (8)")
     swp.add_argument("--generations", type=int, default=6, help="re-optimisation generations (6)")
-    swp.add_argument("--settle", type=float, default=3.0)
-    swp.add_argument("--measure", type=float, default=4.0)
-    swp.add_argument("--workers", type=int, help="processes (default: every core)")
-    swp.add_argument("--out", default="sweep", help="output directory (sweep/)")
-    swp.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
-                     help=PARAMETER_HELP)
-    swp.add_argument("--quiet", "-q", action="store_true")
+    _add_measurement_options(swp, "sweep")
     swp.set_defaults(func=cmd_sweep)
 
     fig = sub.add_parser("figures", help="regenerate the paper's figures and result table",

@@ -178,3 +178,27 @@ def test_optimize_and_sweep_commands(tmp_path: Path, capsys: pytest.CaptureFixtu
                  "--settle", "1", "--measure", "1.3", "--workers", "1", "--out", str(tmp_path / "s"),
                  "-q"]) == 0
     assert (tmp_path / "s" / "sweep.csv").read_text().count("gait3_exported") == 1
+
+
+def test_the_library_does_what_its_files_say() -> None:
+    # Each shipped gait, measured now on the conditions its file records: the figures hold
+    # (a changed model or controller would leave stale metadata: this is what catches it).
+    from rrrobot_gaits.library import GaitLibrary, installed_directory
+
+    directory = installed_directory()
+    assert directory is not None
+    files = GaitLibrary([directory]).with_performance()
+    assert {f.name for f in files} >= {"roll_forward", "roll_backward", "roll_left", "roll_right",
+                                       "turn_left", "turn_right"}
+    config = base_config()
+    with Evaluator(config, Window(), workers=2) as evaluator:
+        measured = evaluator.map(list(files))
+    for f, m in zip(files, measured, strict=True):
+        p = f.performance
+        assert p is not None and p.parameters["pitch_damping"] == 1.0 and p.parameters["kp"] == 20.0
+        scale = max(p.speed, 0.05 * abs(p.yaw_rate))  # the short window settles to about 1 %
+        assert math.hypot(m.velocity[0] - p.velocity[0], m.velocity[1] - p.velocity[1]) < 0.03 * scale
+        assert m.yaw_rate == pytest.approx(p.yaw_rate, rel=0.03, abs=2e-5)
+        assert Limits().feasible(m)
+        if f.name.startswith("roll_"):
+            assert m.speed > 10 * 0.0106e-3  # the issue's target: 10 x Gait 3's 10.6 um/s

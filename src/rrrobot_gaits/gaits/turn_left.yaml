@@ -1,26 +1,26 @@
 format: 1
 name: turn_left
 description: turns in place counter-clockwise (seen from above). rrrobot optimize --objective turn +1,
-  2 harmonics, seed 1, population 12 x 30 generations
-period: 1.575
+  2 harmonics, seed 1, population 12 x 60 generations
+period: 2.23
 ramp_time: 1.0
 fourier:
-  mean: [-0.6627198133467438, 1.0408198920468394]
+  mean: [-1.2988326235112018, 1.3760041577934716]
   turns: [1, -1]
   leg1:
-    cos: [0.27111956709162643, -0.03383104728212741]
-    sin: [-0.0882017569098314, -0.12072303951854002]
+    cos: [0.467978841122912, 0.01784124243948526]
+    sin: [-0.217717344381955, -0.07938491164593475]
   leg2:
-    cos: [-0.14253573043301593, -0.21764389410344923]
-    sin: [-0.09966622239420764, 0.09410201758631864]
+    cos: [-0.12969116757786286, -0.21190471627878224]
+    sin: [0.027872234743056667, 0.15973170281178134]
 performance:
-  velocity: [3.689309233300252e-06, -2.932651318863386e-06]
-  yaw_rate: 0.002083716933570308
+  velocity: [7.45220671892009e-07, 1.2111283953378026e-07]
+  yaw_rate: 0.0022026610354038564
   objective: turn +1
-  peak_friction_ratio: 0.023771239286279847
-  peak_torque: 0.22140053420116926
-  peak_leg_speed: 6.5402640273047545
-  min_leg_clearance: 0.1017362569135356
+  peak_friction_ratio: 0.021316605711608084
+  peak_torque: 0.20925903968545176
+  peak_leg_speed: 4.655436318978316
+  min_leg_clearance: 0.10108770488448889
   parameters:
     model: rolling
     body_mass: 3.0

@@ -34,7 +34,6 @@ from rrrobot_gaits.gaits import (
     _check_cycles,
     cubic_move,
     make_gait,
-    ramp_envelope,
     ramp_envelopes,
     transition_time,
 )
@@ -107,55 +106,27 @@ class FourierGait(Gait):
     def duration(self) -> float | None:
         return None if self.cycles == 0 else self.cycles * self.cycle_time + self.ramp_time
 
-    def loop(self, t: float, leg: int) -> tuple[float, float, float]:
-        """The periodic part of leg ``leg`` (0 or 1) without the mean: value, rate, acceleration."""
-        w = 2.0 * math.pi / self.cycle_time
-        value = rate = acceleration = 0.0
-        for k, c in enumerate(self.cos[leg], start=1):
-            kw = k * w
-            ck, sk = math.cos(kw * t), math.sin(kw * t)
-            value += c * ck
-            rate -= c * kw * sk
-            acceleration -= c * kw * kw * ck
-        for k, s in enumerate(self.sin[leg], start=1):
-            kw = k * w
-            ck, sk = math.cos(kw * t), math.sin(kw * t)
-            value += s * sk
-            rate += s * kw * ck
-            acceleration -= s * kw * kw * sk
-        return value, rate, acceleration
-
-    def phase_time(self, t: float) -> float:
+    def phase_times(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
         """s(t), the integral of the envelope from 0 (s = t once ramped up; cycles x period at
         the end of a finite run), s."""
         r = self.ramp_time
-        ramped = r * _ramp_integral(t / r)
+        ramped = r * _ramp_integrals(t / r)
         if not self.cycles:
             return ramped
-        return ramped - r * _ramp_integral((t - self.cycles * self.cycle_time) / r)
+        return np.asarray(ramped - r * _ramp_integrals((t - self.cycles * self.cycle_time) / r))
 
     def reference(self, t: float) -> LegReference:
-        if t <= 0.0:
-            return LegReference(self.start_pose)
-        e, de, dde = ramp_envelope(t, self.ramp_time,
-                                   self.cycles * self.cycle_time if self.cycles else None)
-        turning = self.phase_time(t) if any(self.turns) else 0.0
-        legs = []
-        for leg in (0, 1):
-            s, ds, dds = self.loop(t, leg)
-            spin = 2.0 * math.pi * self.turns[leg] / self.cycle_time
-            legs.append((self.mean[leg] + spin * turning + e * s, spin * e + de * s + e * ds,
-                         spin * de + dde * s + 2.0 * de * ds + e * dds))
-        return LegReference((legs[0][0], legs[1][0]), (legs[0][1], legs[1][1]),
-                            (legs[0][2], legs[1][2]))
+        row = self.references(np.array([t]))[0]
+        return LegReference((float(row[0]), float(row[1])), (float(row[2]), float(row[3])),
+                            (float(row[4]), float(row[5])))
 
     def references(self, times: NDArray[np.float64]) -> References:
-        """:meth:`reference` at each time, by the same formulas on arrays."""
+        """The reference at each time (the step-by-step loop asks for one at a time, the
+        compiled one for the whole run: the same arithmetic, so the same values)."""
         t = np.asarray(times, dtype=np.float64)
         e, de, dde = ramp_envelopes(t, self.ramp_time,
                                     self.cycles * self.cycle_time if self.cycles else None)
-        turning = (np.array([self.phase_time(float(v)) for v in t]) if any(self.turns)
-                   else np.zeros(len(t)))
+        turning = self.phase_times(t) if any(self.turns) else np.zeros(len(t))
         w = 2.0 * math.pi / self.cycle_time
         rows = np.empty((len(t), 6))
         for leg in (0, 1):
@@ -180,13 +151,12 @@ class FourierGait(Gait):
         return rows
 
 
-def _ramp_integral(u: float) -> float:
-    """The integral of :func:`rrrobot_gaits.gaits.quintic_ramp` from 0 to u (clamped ramp)."""
-    if u <= 0.0:
-        return 0.0
-    if u >= 1.0:
-        return u - 0.5
-    return u**4 * (2.5 - 3.0 * u + u * u)
+def _ramp_integrals(u: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The integral of :func:`rrrobot_gaits.gaits.quintic_ramp` from 0 to each u (the ramp
+    clamped: 0 before, 1 after)."""
+    inside = np.clip(u, 0.0, 1.0)
+    squared = inside * inside
+    return np.asarray(np.where(u >= 1.0, u - 0.5, squared * squared * (2.5 - 3.0 * inside + squared)))
 
 
 @dataclass(frozen=True)

@@ -262,13 +262,3 @@ def test_controller_joins_the_next_gait_after_a_winding_one_at_the_nearest_pose(
     controller.select("gait2_prime", 20.0, (0.0, 0.0))
     start = controller.reference(20.0 - controller.gait_time(20.0)).position
     assert start == pytest.approx((math.pi, math.pi))
-
-
-@pytest.mark.parametrize("gait", [WINDING, parse_gait_file(FOURIER).gait])
-@pytest.mark.parametrize("cycles", [0, 2])
-def test_fourier_references_at_once_equal_one_by_one(gait: FourierGait, cycles: int) -> None:
-    run = replace(gait, cycles=cycles)
-    times = np.linspace(-0.2, 4.0, 841)
-    one_by_one = np.array([[*r.position, *r.velocity, *r.acceleration]
-                           for r in (run.reference(float(t)) for t in times)])
-    np.testing.assert_allclose(run.references(times), one_by_one, rtol=0, atol=1e-12)
