@@ -56,3 +56,12 @@ def test_colcon_build_and_run(tmp_path: Path, ros_env: dict[str, str]) -> None:
             assert "Traceback" not in output
             if is_node:
                 assert process.returncode == 0, f"{name} did not exit cleanly on SIGINT:\n{output}"
+    # The gait library is installed into the package's share directory and found there through
+    # the ament index (the source tree is not on the installed package's path).
+    library = install / "rrrobot_gaits" / "share" / "rrrobot_gaits" / "gaits"
+    assert {p.name for p in library.glob("*.yaml")} >= {"roll_forward.yaml", "turn_left.yaml"}
+    found = subprocess.run(
+        ["bash", "-c", "source install/setup.bash && cd / && python3 -c 'from rrrobot_gaits.library "
+         "import installed_directory; print(installed_directory())'"],
+        cwd=workspace, env=ros_env, capture_output=True, text=True, timeout=60, check=False)
+    assert found.stdout.strip() == str(library), found.stdout + found.stderr
