@@ -97,7 +97,7 @@ def main() -> int:
         notes = (f"{outcome.evaluations} runs in {wall:.0f} s wall on this machine. Gait 3 on the "
                  f"same model: {gait3.speed * 1e3:.4f} mm/s; this gait: "
                  f"{v.check.speed / gait3.speed:.1f} x.")
-        report(v, PICTURES, outcome.history.best_feasible, notes)
+        report(v, PICTURES, outcome.history, notes)
         (PICTURES / f"{name}.yaml").replace(LIBRARY / f"{name}.yaml")
         verified[name] = v
         print(f"{name}: {v.check.velocity[0] * 1e3:+.4f} {v.check.velocity[1] * 1e3:+.4f} mm/s, "

@@ -347,7 +347,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
                         population=args.population, generations=args.generations,
                         sigma=args.sigma, seed=args.seed, start=_start_gait(args.start))
     bar = ProgressBar("optimize", unit="runs", enabled=not args.quiet)
-    outcome = optimize(settings, config, workers=args.workers, progress=bar.update)
+    outcome = optimize(settings, config, workers=args.workers, ray_address=args.ray,
+                       progress=bar.update)
     bar.close()
     best = outcome.best
     description = args.description or (
@@ -355,8 +356,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"{args.seed}, population {args.population} x {args.generations} generations")
     gait_file = GaitFile(args.name, best.gait, description)
     verified = verify(gait_file, best.metrics, config, objective.describe(), window=settings.window,
-                      robustness=args.robustness, workers=args.workers)
-    paths = report(verified, args.out, outcome.history.best_feasible)
+                      robustness=args.robustness, workers=args.workers, ray_address=args.ray)
+    paths = report(verified, args.out, outcome.history)
     m = verified.check
     print(f"rrrobot optimize: {args.name}: {outcome.evaluations} runs, score "
           f"{best.score * 1e3:.4f} mm/s ({'feasible' if best.feasible else 'INFEASIBLE'})")
@@ -391,7 +392,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     rows = sweep(files, base_config(args.assignments), parameters=args.parameters or BODY_PARAMETERS,
                  factors=args.factors, window=Window(settle=args.settle, measure=args.measure),
                  reoptimize=args.reoptimize, budget=(args.population, args.generations),
-                 workers=args.workers, progress=bar.update)
+                 workers=args.workers, ray_address=args.ray, progress=bar.update)
     bar.close()
     out = Path(args.out)
     print(f"rrrobot sweep: {len(rows)} rows")
@@ -464,6 +465,9 @@ def _add_measurement_options(parser: argparse.ArgumentParser, out: str) -> None:
                         help="seconds after the envelope before measuring (3)")
     parser.add_argument("--measure", type=float, default=4.0, help="seconds of whole cycles measured (4)")
     parser.add_argument("--workers", type=int, help="processes (default: every core)")
+    parser.add_argument("--ray", metavar="ADDRESS",
+                        help="run the rollouts on the Ray cluster at ADDRESS ('local' starts one "
+                             "here; needs the ray package)")
     parser.add_argument("--out", default=out, help=f"output directory ({out}/)")
     parser.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
                         help=PARAMETER_HELP)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -15,11 +15,12 @@ import numpy as np
 
 from rrrobot_bringup.gait_eval import Metrics
 from rrrobot_bringup.offline import RunResult
+from rrrobot_bringup.optimize import History
 from rrrobot_gaits.library import GaitFile
 
 
 def plot_gait(result: RunResult, gait_file: GaitFile, path: Path,
-              steady_from: float, history: Sequence[float] | None = None) -> Path:
+              steady_from: float, history: History | None = None) -> Path:
     """Shape-space loop, x-y path, attitude loops (and the search's progress) of one run."""
     panels = 6 if history is not None else 5
     fig, axes = plt.subplots(1, panels, figsize=(4.2 * panels, 4.0))
@@ -63,8 +64,13 @@ def plot_gait(result: RunResult, gait_file: GaitFile, path: Path,
         ax.legend(fontsize=7)
     if history is not None:
         ax = axes[5]
-        ax.plot(np.arange(1, len(history) + 1), np.array(history) * 1e3, "o-", ms=3)
-        ax.set(xlabel="generation", ylabel="best feasible score [mm/s]", title="CMA-ES")
+        generations = np.arange(1, len(history.best) + 1)
+        ax.plot(generations, np.array(history.best) * 1e3, ".", ms=4, label="generation's best")
+        ax.plot(generations, np.array(history.best_feasible) * 1e3, "-", label="best feasible so far")
+        best = np.nanmax(history.best_feasible) if np.isfinite(history.best_feasible).any() else 0.0
+        ax.set(xlabel="generation", ylabel="score [mm/s]", title="CMA-ES",
+               ylim=(min(0.0, best * 1e3), max(best * 1e3 * 1.2, 1e-3)))
+        ax.legend(fontsize=7)
     fig.suptitle(gait_file.name)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

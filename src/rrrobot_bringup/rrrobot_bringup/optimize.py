@@ -196,11 +196,10 @@ class Candidate:
 
 @dataclass
 class History:
-    """Per generation: the best score, the best feasible score so far, the step size."""
+    """Per generation: its best score, and the best feasible score so far (m/s)."""
 
     best: list[float] = field(default_factory=list)
     best_feasible: list[float] = field(default_factory=list)
-    sigma: list[float] = field(default_factory=list)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -281,6 +280,7 @@ def scan_starts(settings: Settings, evaluator: Evaluator,
 
 
 def optimize(settings: Settings, config: RunConfig, *, workers: int | None = None,
+             ray_address: str | None = None,
              progress: Callable[[float, float], None] | None = None) -> Outcome:
     """CMA-ES over ``settings.space`` on ``config`` (the rolling model's parameters), from
     ``settings.start`` or else from the best of :func:`scan_starts`."""
@@ -296,7 +296,7 @@ def optimize(settings: Settings, config: RunConfig, *, workers: int | None = Non
     def reporter(offset: int) -> Callable[[int], None]:
         return lambda k: progress(offset + k, total) if progress is not None else None
 
-    with Evaluator(config, settings.window, workers) as evaluator:
+    with Evaluator(config, settings.window, workers, ray_address) as evaluator:
         if settings.start is None:
             best = scan_starts(settings, evaluator, done=reporter(0))
         else:  # the start itself is a candidate: the search never returns worse
@@ -323,7 +323,6 @@ def optimize(settings: Settings, config: RunConfig, *, workers: int | None = Non
                     best = Candidate(g, m, s, feasible)
             history.best.append(max(scores))
             history.best_feasible.append(best.score if best is not None and best.feasible else math.nan)
-            history.sigma.append(float(es.sigma))
     assert best is not None
     return Outcome(best, history, count)
 
@@ -379,7 +378,7 @@ class Verified:
 
 def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: str, *,
            window: Window | None = None, robustness: float = 0.1,
-           workers: int | None = None) -> Verified:
+           workers: int | None = None, ray_address: str | None = None) -> Verified:
     """Re-simulate ``gait_file`` in the step-by-step single-run simulator over the search's
     ``window`` and over :data:`CHECK_WINDOW` (whose figures become the file's
     ``performance``), and measure it on bodies with each body parameter ``robustness``
@@ -405,14 +404,14 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
         for sign in (+1, -1):
             labels.append(f"{name} {sign * robustness:+.0%}")
             configs.append(with_body(config, **{name: body[name] * (1 + sign * robustness)}))
-    with Evaluator(config, Window(), workers) as evaluator:
+    with Evaluator(config, Window(), workers, ray_address) as evaluator:
         perturbed = evaluator.map([gait_file] * len(configs), configs)
     performance = check.performance(measured_parameters(config), objective)
     return Verified(replace(gait_file, performance=performance), search, replay, check,
                     dict(zip(labels, perturbed, strict=True)), run)
 
 
-def report(verified: Verified, out: Any, history: Sequence[float] | None = None,
+def report(verified: Verified, out: Any, history: History | None = None,
            notes: str = "") -> list[Any]:
     """Write NAME.yaml (the gait file), NAME.png (its figures) and NAME.md (the report) into
     ``out``; returns the paths."""

@@ -72,7 +72,7 @@ def objective_of(gait_file: GaitFile) -> Objective:
 def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
           parameters: Sequence[str] = BODY_PARAMETERS, factors: Sequence[float] = DEFAULT_FACTORS,
           window: Window | None = None, reoptimize: Sequence[str] = (), budget: tuple[int, int] = (8, 6),
-          workers: int | None = None,
+          workers: int | None = None, ray_address: str | None = None,
           progress: Callable[[float, float], None] | None = None) -> list[Row]:
     """Every gait on every body; gaits named in ``reoptimize`` also re-optimised per body with
     ``budget`` = (population, generations)."""
@@ -99,7 +99,7 @@ def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
     population, generations = budget
     total = len(jobs) + len(bodies) * len(reoptimize) * population * generations
     rows: list[Row] = []
-    with Evaluator(config, window, workers) as evaluator:
+    with Evaluator(config, window, workers, ray_address) as evaluator:
         metrics = evaluator.map([j[3] for j in jobs], [j[2] for j in jobs],
                                 done=lambda k: progress(k, total) if progress else None)
     for (p, f, c, g), m in zip(jobs, metrics, strict=True):
@@ -122,7 +122,7 @@ def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
                 if progress is not None:
                     progress(offset + k, total)
 
-            outcome = optimize(settings, c, workers=workers, progress=step)
+            outcome = optimize(settings, c, workers=workers, ray_address=ray_address, progress=step)
             done += population * generations
             rows.append(Row(p, f, body[p] * f, f"{name} (re-optimised)", outcome.best.metrics,
                             outcome.best.feasible, True))

@@ -135,7 +135,7 @@ def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_pa
                       "translate 0 1", window=SHORT, robustness=0.0, workers=1)
     assert verified.mismatch < 1e-9  # the step-by-step simulator agrees with the rollouts
     assert verified.settling < 0.05  # and the short window with the long one
-    paths = report(verified, tmp_path, first.history.best_feasible)
+    paths = report(verified, tmp_path, first.history)
     loaded = load_gait_file(paths[0])
     assert loaded.performance is not None and loaded.performance.objective == "translate 0 1"
     assert loaded.performance.velocity == pytest.approx(verified.check.velocity)
