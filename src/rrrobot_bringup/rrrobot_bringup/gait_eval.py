@@ -211,12 +211,7 @@ class Evaluator:
         self._count = 0
 
     def __enter__(self) -> Evaluator:
-        from rrrobot_bringup.rollouts import Rollout, run_rollouts
-
         self._directory = tempfile.TemporaryDirectory(prefix="rrrobot-gaits-")
-        # One short run here first: the compiled kernels load once, and every worker forked
-        # from this process has them (else each batch's workers would load them again).
-        run_rollouts([Rollout(self.config, 0.05)], workers=1)
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -13,6 +13,7 @@ directories come first, so a user file of a library gait's name replaces it.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import re
@@ -287,8 +288,11 @@ def _performance(reader: _Reader, node: yaml.Node) -> Performance:
         **optional)
 
 
-_READ: dict[tuple[str, str], GaitFile] = {}
-"""Files already read, by (origin, text): a controller is built per run, the files rarely change."""
+@functools.lru_cache(maxsize=256)
+def _parsed(text: str, origin: str) -> GaitFile:
+    """:func:`parse_gait_file`, remembered: a controller is built per run and reads every file
+    of its library, which rarely changes between runs."""
+    return parse_gait_file(text, origin)
 
 
 def load_gait_file(path: str | os.PathLike[str]) -> GaitFile:
@@ -297,10 +301,7 @@ def load_gait_file(path: str | os.PathLike[str]) -> GaitFile:
         text = Path(path).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise GaitFileError(f"{path}: cannot read: {exc}") from exc
-    key = (str(path), text)
-    if key not in _READ:
-        _READ[key] = parse_gait_file(text, str(path))
-    return _READ[key]
+    return _parsed(text, str(path))
 
 
 # -- writing --------------------------------------------------------------------------------
