@@ -94,9 +94,10 @@ def main() -> int:
                        f"{generations} generations")
         v = verify(GaitFile(name, outcome.best.gait, description), outcome.best.metrics, config,
                    objective.describe())
+        done = (f"this gait: {v.check.speed / gait3.speed:.1f} x" if objective.kind == "translate"
+                else f"this gait turns at {v.check.yaw_rate * 1e3:+.3f} mrad/s")
         notes = (f"{outcome.evaluations} runs in {wall:.0f} s wall on this machine. Gait 3 on the "
-                 f"same model: {gait3.speed * 1e3:.4f} mm/s; this gait: "
-                 f"{v.check.speed / gait3.speed:.1f} x.")
+                 f"same model: {gait3.speed * 1e3:.4f} mm/s; {done}.")
         report(v, PICTURES, outcome.history, notes)
         (PICTURES / f"{name}.yaml").replace(LIBRARY / f"{name}.yaml")
         verified[name] = v
