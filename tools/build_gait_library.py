@@ -39,10 +39,10 @@ LIBRARY = ROOT / "src" / "rrrobot_gaits" / "gaits"
 PICTURES = ROOT / "docs" / "gaits"
 
 SEARCHES = {
-    # name: (objective, harmonics, population, generations, seed)
-    "roll_forward": (Objective(kind="translate", direction=(1.0, 0.0)), 2, 12, 30, 1),
-    "roll_left": (Objective(kind="translate", direction=(0.0, 1.0)), 2, 12, 30, 1),
-    "turn_left": (Objective(kind="turn", sense=1.0), 2, 12, 60, 1),
+    # name: (objective, harmonics, population, generations, seed, winding allowed)
+    "roll_forward": (Objective(kind="translate", direction=(1.0, 0.0)), 2, 12, 30, 1, True),
+    "roll_left": (Objective(kind="translate", direction=(0.0, 1.0)), 2, 12, 30, 1, True),
+    "turn_left": (Objective(kind="turn", sense=1.0), 2, 12, 60, 1, True),
 }
 MIRRORS = {
     # name: (source, swap_legs, reflect_x, objective, predicted (vx, vy, yaw) signs)
@@ -77,21 +77,22 @@ def main() -> int:
     print(f"gait3: v = ({gait3.velocity[0] * 1e3:+.5f}, {gait3.velocity[1] * 1e3:+.5f}) mm/s, "
           f"speed {gait3.speed * 1e3:.5f} mm/s")
     verified = {}
-    for name, (objective, harmonics, population, generations, seed) in SEARCHES.items():
+    for name, (objective, harmonics, population, generations, seed, winding) in SEARCHES.items():
         if args.only and name not in args.only:
             continue
         if args.quick:
             population, generations = 4, 2
         settings = Settings(name=name, objective=objective, space=FourierSpace(harmonics=harmonics),
-                            population=population, generations=generations, seed=seed)
+                            population=population, generations=generations, seed=seed,
+                            winding=winding)
         bar = ProgressBar(name, unit="runs")
         start = time.perf_counter()
         outcome = optimize(settings, config, progress=bar.update)
         bar.close()
         wall = time.perf_counter() - start
-        description = (f"{DESCRIPTIONS[name]}. rrrobot optimize --objective {objective.describe()}, "
-                       f"{harmonics} harmonics, seed {seed}, population {population} x "
-                       f"{generations} generations")
+        description = (f"{DESCRIPTIONS[name]}. rrrobot optimize --objective {objective.describe()}"
+                       f"{'' if winding else ' --no-winding'}, {harmonics} harmonics, seed {seed}, "
+                       f"population {population} x {generations} generations")
         v = verify(GaitFile(name, outcome.best.gait, description), outcome.best.metrics, config,
                    objective.describe())
         done = (f"this gait: {v.check.speed / gait3.speed:.1f} x" if objective.kind == "translate"

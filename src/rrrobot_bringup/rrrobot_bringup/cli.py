@@ -345,7 +345,8 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     settings = Settings(name=args.name, objective=objective, space=space, limits=limits,
                         window=Window(settle=args.settle, measure=args.measure),
                         population=args.population, generations=args.generations,
-                        sigma=args.sigma, seed=args.seed, start=_start_gait(args.start))
+                        sigma=args.sigma, seed=args.seed, start=_start_gait(args.start),
+                        winding=not args.no_winding)
     bar = ProgressBar("optimize", unit="runs", enabled=not args.quiet)
     outcome = optimize(settings, config, workers=args.workers, ray_address=args.ray,
                        progress=bar.update)
@@ -586,6 +587,8 @@ def build_parser() -> argparse.ArgumentParser:
     opt.add_argument("--start", metavar="GAIT",
                      help="start from this Fourier gait (library or gait3; default: the best of a "
                           "scan of Gait 3's family and of winding gaits)")
+    opt.add_argument("--no-winding", action="store_true",
+                     help="no gaits whose legs turn on (for leg joints that cannot turn without limit)")
     opt.add_argument("--max-leg-speed", type=float, default=0.0,
                      help="leg speed limit, rad/s (0: the motor's max_leg_speed, 10)")
     opt.add_argument("--clearance", type=float, default=0.01, help="least leg height above the floor, m")

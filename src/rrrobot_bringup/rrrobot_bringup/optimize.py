@@ -217,6 +217,9 @@ class Settings:
     seed: int = 1
     start: FourierGait | None = None
     """Where the search starts (default: the best of :func:`scan_starts`)."""
+    winding: bool = True
+    """Whether the scan offers winding gaits (legs that turn on): False for legs whose joints
+    cannot turn without limit."""
 
 
 @dataclass
@@ -246,10 +249,11 @@ SCAN_WINDING_PERIOD = 0.8
 turn apart at a time."""
 
 
-def scan_gaits(space: FourierSpace, name: str) -> list[FourierGait]:
+def scan_gaits(space: FourierSpace, name: str, winding: bool = True) -> list[FourierGait]:
     """The starts a search chooses from: Gait 3's family over a grid of phase leads and mean
     poses (:data:`SCAN_PHASES`, :data:`SCAN_OFFSETS`: both legs a sin(w t + beta_i) about
-    their means), and legs turning steadily (:data:`SCAN_TURNS`, :data:`SCAN_WINDING_MEANS`)."""
+    their means), and unless ``winding`` is False legs turning steadily (:data:`SCAN_TURNS`,
+    :data:`SCAN_WINDING_MEANS`)."""
     from rrrobot_gaits.gaits import SinusoidGait
     from rrrobot_gaits.periodic import sinusoid_as_fourier
 
@@ -261,7 +265,7 @@ def scan_gaits(space: FourierSpace, name: str) -> list[FourierGait]:
                                     phase=(0.0, lead), offset=offset, ramp_time=space.ramp_time)
             gaits.append(sinusoid_as_fourier(sinusoid))
     no_terms: tuple[tuple[float, ...], tuple[float, ...]] = ((), ())
-    for turns in SCAN_TURNS:
+    for turns in SCAN_TURNS if winding else ():
         for mean in SCAN_WINDING_MEANS:
             gaits.append(FourierGait(name, SCAN_WINDING_PERIOD, mean, no_terms, no_terms,
                                      ramp_time=min(space.ramp_time, SCAN_WINDING_PERIOD), turns=turns))
@@ -272,7 +276,7 @@ def scan_starts(settings: Settings, evaluator: Evaluator,
                 done: Callable[[int], None] | None = None) -> Candidate:
     """The best gait of :func:`scan_gaits` for the objective: where CMA-ES starts by default
     (the landscape is flat far from any gait that moves, so a start in it is wasted)."""
-    gaits = scan_gaits(settings.space, settings.name)
+    gaits = scan_gaits(settings.space, settings.name, settings.winding)
     metrics = evaluator.map([GaitFile(settings.name, g) for g in gaits], done=done)
     scored = [Candidate(g, m, total_score(settings.objective, settings.limits, m),
                         settings.limits.feasible(m)) for g, m in zip(gaits, metrics, strict=True)]
@@ -287,7 +291,7 @@ def optimize(settings: Settings, config: RunConfig, *, workers: int | None = Non
     import cma
 
     space = settings.space
-    scan = 1 if settings.start is not None else len(scan_gaits(space, settings.name))
+    scan = 1 if settings.start is not None else len(scan_gaits(space, settings.name, settings.winding))
     total = scan + settings.population * settings.generations
     history = History()
     best: Candidate | None = None

@@ -119,6 +119,7 @@ def test_fourier_space_codes_round_trip() -> None:
         assert again.mean == pytest.approx(gait.mean) and again.period == pytest.approx(gait.period)
         assert round(gait.period / space.step) * space.step == pytest.approx(gait.period, abs=1e-12)
     assert len(scan_gaits(space, "s")) == 7 * 8 + 4 * 8
+    assert not any(any(g.turns) for g in scan_gaits(space, "s", winding=False))
 
 
 def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_path: Path) -> None:
