@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -36,12 +37,29 @@ def read_until(fd: int, text: str, timeout: float = 20.0) -> str:
     raise AssertionError(f"{text!r} not seen; screen was:\n{seen}")
 
 
+def _gait_parameter(client: Client) -> str:
+    from rcl_interfaces.srv import GetParameters
+
+    reply = client.call(GetParameters, "/gait_controller/get_parameters",
+                        GetParameters.Request(names=["gait"]))
+    return str(reply.values[0].string_value)
+
+
+def _set_gait_parameter(client: Client, name: str) -> Any:
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    reply = client.call(SetParameters, "/gait_controller/set_parameters", SetParameters.Request(
+        parameters=[Parameter("gait", Parameter.Type.STRING, name).to_parameter_msg()]))
+    return reply.results[0]
+
+
 def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, str],
                      tmp_path: Path) -> None:
     library = tmp_path / "gaits"
     library.mkdir()
-    (library / "teleop_square.yaml").write_text(
-        "format: 1\nname: teleop_square\nperiod: 2\nkeyframes: [[0, 0, 0], [1, 0.5, 0.5]]\n")
+    (library / "zigzag.yaml").write_text(
+        "format: 1\nname: zigzag\nperiod: 2\nkeyframes: [[0, 0, 0], [1, 0.5, 0.5]]\n")
     ros_env["RRROBOT_GAIT_PATH"] = str(library)  # the processes' environment, teleop's too
     processes.start("sim", "rrrobot_sim.simulator_node")
     processes.start("gait", "rrrobot_gaits.gait_node", "-p", "gait:=hold")
@@ -65,9 +83,14 @@ def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, st
         os.write(main_fd, b"4")
         read_until(main_fd, "gait: gait2")
         client.spin_until(lambda: "gait2" in gaits)
-        os.write(main_fd, b"g")
-        read_until(main_fd, "gait: teleop_square")
-        client.spin_until(lambda: "teleop_square" in gaits)
+        os.write(main_fd, b"G")  # the library's last gait by name
+        read_until(main_fd, "gait: zigzag")
+        client.spin_until(lambda: "zigzag" in gaits)
+        # The controller took the library gait: its gait parameter follows the topic, as for
+        # a built-in; a name neither built in nor in the library is refused, naming both kinds.
+        client.spin_until(lambda: _gait_parameter(client) == "zigzag")
+        refused = _set_gait_parameter(client, "moonwalk")
+        assert not refused.successful and "gait3" in refused.reason and "zigzag" in refused.reason
         os.write(main_fd, b"m")
         read_until(main_fd, "gait: manual")
         os.write(main_fd, b"q")

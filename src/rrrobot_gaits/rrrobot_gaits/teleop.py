@@ -71,7 +71,7 @@ class TeleopNode(Node):
         self.amplitude: float = GAIT_CONTROLLER["amplitude"].default
         self.frequency: float = GAIT_CONTROLLER["frequency"].default
         self.library: tuple[str, ...] = ()
-        self._library_index = -1
+        self._library_index: int | None = None
         try:
             self.library = GaitLibrary.default().names()
         except GaitError as exc:  # the controller refuses the same file; teleop still drives
@@ -123,7 +123,9 @@ class TeleopNode(Node):
                 self.say("the gait library is empty")
             else:
                 step = 1 if key == "g" else -1
-                self._library_index = (self._library_index + step) % len(self.library)
+                # The first press selects the first (g) or the last (G) gait of the library.
+                index = (-1 if step > 0 else 0) if self._library_index is None else self._library_index
+                self._library_index = (index + step) % len(self.library)
                 self.select_gait(self.library[self._library_index])
         elif key in LEG_KEYS:
             self.nudge(*LEG_KEYS[key])
