@@ -180,7 +180,7 @@ def run_gait_file(gait_file: GaitFile, config: RunConfig, window: Window,
     readable reference of the compiled loop the rollouts use), and measure it."""
     run_config = gait_config(gait_file, config, directory)
     period, ramp = gait_period_and_ramp(gait_file)
-    result = run_offline(run_config, window.duration(period, ramp))
+    result = run_offline(run_config, window.duration(period, ramp), stepwise=True)
     return measure(result, period, ramp, window), result
 
 
