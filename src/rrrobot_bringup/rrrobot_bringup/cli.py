@@ -28,7 +28,9 @@ class UsageError(Exception):
 
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", choices=MODEL_NAMES, help="dynamics model (parameter model)")
-    parser.add_argument("--gait", choices=GAIT_NAMES, help="gait to run (parameter gait)")
+    parser.add_argument("--gait", metavar="NAME",
+                        help=f"gait to run (parameter gait): {', '.join(GAIT_NAMES)} or a library "
+                             "gait (rrrobot gaits list)")
     parser.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
                         help=PARAMETER_HELP)
     parser.add_argument("--params", dest="params_files", action="append", default=[], metavar="FILE",
@@ -47,8 +49,12 @@ def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignor
         from rrrobot_bags import BagReader
 
         base = RunConfig.metadata_parameters(BagReader(args.from_bag).info.run_parameters)
-    return RunConfig.from_cli(args.assignments, args.params_files, overrides, base=base,
-                              namespace=getattr(args, "namespace", ""))
+    config = RunConfig.from_cli(args.assignments, args.params_files, overrides, base=base,
+                                namespace=getattr(args, "namespace", ""))
+    from rrrobot_gaits import configure as gait_configure
+
+    gait_configure.gait(config.gait)  # an unknown gait or a bad gait file: one line, exit 2
+    return config
 
 
 def _run_config(args: argparse.Namespace):  # type: ignore[no-untyped-def]
@@ -277,6 +283,143 @@ def cmd_teleop(args: argparse.Namespace) -> int:
     return teleop_main(ros_args)
 
 
+def cmd_gaits(args: argparse.Namespace) -> int:
+    from rrrobot_gaits import library
+
+    if args.action == "list":
+        lib = library.GaitLibrary.default(args.gait_path)
+        print("built-in: " + ", ".join(GAIT_NAMES))
+        print("library (" + ", ".join(str(d) for d in lib.directories) + "):")
+        for gait_file in lib.files():
+            p = gait_file.performance
+            measured = "" if p is None else (
+                f"  v = ({p.velocity[0] * 1e3:+.3f}, {p.velocity[1] * 1e3:+.3f}) mm/s, "
+                f"yaw rate {p.yaw_rate * 1e3:+.2f} mrad/s")
+            print(f"  {gait_file.name:<20} period {gait_file.gait.period:.3f} s{measured}"
+                  f"  {gait_file.description}")
+        return 0
+    if args.action == "check":
+        if not args.names:
+            raise UsageError("gaits check needs one or more gait files")
+        for path in args.names:
+            gait_file = library.load_gait_file(path)
+            print(f"{path}: gait {gait_file.name}, period {gait_file.gait.period:g} s: valid")
+        return 0
+    names = args.names or [n for n in GAIT_NAMES if n not in ("hold", "manual")]
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in names:
+        gait_file = library.export_gait_file(name)
+        path = out / f"{gait_file.name}{library.SUFFIX}"
+        path.write_text(library.dump_gait_file(gait_file))
+        print(f"{name} -> {path}")
+    return 0
+
+
+def _start_gait(name: str | None):  # type: ignore[no-untyped-def]
+    """The Fourier gait a search starts from: a library gait's, or a built-in's export."""
+    from rrrobot_gaits.library import GaitLibrary, export_gait_file
+    from rrrobot_gaits.periodic import FourierGait
+
+    if name is None:
+        return None
+    library = GaitLibrary.default()
+    gait = library.get(name).gait if name in library else export_gait_file(name).gait
+    if not isinstance(gait, FourierGait):
+        raise UsageError(f"--start {name}: a search starts from a Fourier gait, {name} is keyframes")
+    return gait
+
+
+def cmd_optimize(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.gait_eval import Window, base_config
+    from rrrobot_bringup.optimize import (
+        MATCH_TOLERANCE,
+        FourierSpace,
+        Limits,
+        Objective,
+        Settings,
+        optimize,
+        report,
+        verify,
+    )
+    from rrrobot_bringup.progress import ProgressBar
+    from rrrobot_gaits.library import NAME_PATTERN, GaitFile
+
+    if not NAME_PATTERN.fullmatch(args.name) or args.name in GAIT_NAMES:
+        raise UsageError(f"--name {args.name!r}: lower case letters, digits and _, not a built-in's")
+    config = base_config(args.assignments)
+    if config.simulator["model"] != "rolling":
+        raise UsageError("rrrobot optimize measures gaits on the rolling model (-p model:=rolling)")
+    objective = Objective(kind=args.objective,
+                          direction=None if args.any_direction else tuple(args.direction),
+                          sense=args.sense, weights=tuple(args.weights),
+                          cross_weight=args.cross_weight)
+    sim = config.simulator
+    limits = Limits(max_leg_speed=args.max_leg_speed or sim["max_leg_speed"],
+                    clearance=args.clearance, friction_coefficient=sim["friction_coefficient"],
+                    tracking_error=args.tracking_error, leg_length=sim["leg_length"])
+    space = FourierSpace(harmonics=args.harmonics, period_range=tuple(args.period_range),
+                         step=config.step_ns / 1e9)
+    settings = Settings(name=args.name, objective=objective, space=space, limits=limits,
+                        window=Window(settle=args.settle, measure=args.measure),
+                        population=args.population, generations=args.generations,
+                        sigma=args.sigma, seed=args.seed, start=_start_gait(args.start),
+                        winding=not args.no_winding)
+    bar = ProgressBar("optimize", unit="runs", enabled=not args.quiet)
+    outcome = optimize(settings, config, workers=args.workers, ray_address=args.ray,
+                       progress=bar.update)
+    bar.close()
+    best = outcome.best
+    description = args.description or (
+        f"rrrobot optimize --objective {objective.describe()}, {args.harmonics} harmonics, seed "
+        f"{args.seed}, population {args.population} x {args.generations} generations")
+    gait_file = GaitFile(args.name, best.gait, description)
+    verified = verify(gait_file, best.metrics, config, objective.describe(), window=settings.window,
+                      robustness=args.robustness, workers=args.workers, ray_address=args.ray)
+    paths = report(verified, args.out, outcome.history)
+    m = verified.check
+    print(f"rrrobot optimize: {args.name}: {outcome.evaluations} runs, score "
+          f"{best.score * 1e3:.4f} mm/s ({'feasible' if best.feasible else 'INFEASIBLE'})")
+    print(f"  velocity (base_link)     {m.velocity[0] * 1e3:+.4f} {m.velocity[1] * 1e3:+.4f} mm/s "
+          f"(speed {m.speed * 1e3:.4f} mm/s)")
+    print(f"  yaw rate                 {m.yaw_rate * 1e3:+.3f} mrad/s")
+    print(f"  rollouts vs single run   {verified.mismatch:.2e} (same window), "
+          f"{verified.settling:.2%} against the long window")
+    for path in paths:
+        print(f"  wrote                    {path}")
+    if not best.feasible:
+        print("rrrobot optimize: no candidate met every constraint", file=sys.stderr)
+        return 1
+    if verified.mismatch > MATCH_TOLERANCE:
+        print(f"rrrobot optimize: the single-run simulator differs from the search by "
+              f"{verified.mismatch:.2e}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from rrrobot_bringup.gait_eval import BODY_PARAMETERS, Window, base_config
+    from rrrobot_bringup.progress import ProgressBar
+    from rrrobot_bringup.sweep import plot_sweep, sweep, write_csv
+    from rrrobot_gaits.library import GaitLibrary, export_gait_file
+
+    library = GaitLibrary.default()
+    names = args.gaits or ["gait3", *(f.name for f in library.with_performance())]
+    # A built-in gait runs as its export (gait3 as gait3_exported: the same reference).
+    files = [library.get(n) if n in library else export_gait_file(n) for n in names]
+    bar = ProgressBar("sweep", unit="runs", enabled=not args.quiet)
+    rows = sweep(files, base_config(args.assignments), parameters=args.parameters or BODY_PARAMETERS,
+                 factors=args.factors, window=Window(settle=args.settle, measure=args.measure),
+                 reoptimize=args.reoptimize, budget=(args.population, args.generations),
+                 workers=args.workers, ray_address=args.ray, progress=bar.update)
+    bar.close()
+    out = Path(args.out)
+    print(f"rrrobot sweep: {len(rows)} rows")
+    for path in (write_csv(rows, out / "sweep.csv"), *plot_sweep(rows, out)):
+        print(f"  wrote {path}")
+    return 0
+
+
 def cmd_figures(args: argparse.Namespace) -> int:
     from rrrobot_bringup.figures import make_figures
     from rrrobot_bringup.progress import ProgressBar
@@ -332,6 +475,22 @@ def cmd_view(args: argparse.Namespace) -> int:
     else:
         serve_live(host=args.host, port=args.port, namespace=namespace)
     return 0
+
+
+def _add_measurement_options(parser: argparse.ArgumentParser, out: str) -> None:
+    """What rrrobot optimize and sweep share: the measuring window, the cores, the output
+    directory, the parameters of the rolling model."""
+    parser.add_argument("--settle", type=float, default=3.0,
+                        help="seconds after the envelope before measuring (3)")
+    parser.add_argument("--measure", type=float, default=4.0, help="seconds of whole cycles measured (4)")
+    parser.add_argument("--workers", type=int, help="processes (default: every core)")
+    parser.add_argument("--ray", metavar="ADDRESS",
+                        help="run the rollouts on the Ray cluster at ADDRESS ('local' starts one "
+                             "here; needs the ray package)")
+    parser.add_argument("--out", default=out, help=f"output directory ({out}/)")
+    parser.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
+                        help=PARAMETER_HELP)
+    parser.add_argument("--quiet", "-q", action="store_true")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -412,6 +571,74 @@ def build_parser() -> argparse.ArgumentParser:
                                      "? lists them. Start it beside a running rrrobot launch.")
     tel.add_argument("--namespace", default="", help="namespace of the stack to drive")
     tel.set_defaults(func=cmd_teleop)
+
+    gts = sub.add_parser("gaits", help="list the gait library, check gait files, export built-in gaits",
+                         description="list: built-in and library gaits with their measured "
+                                     "performance; check FILE...: validate gait files; export "
+                                     "[NAME...]: write built-in gaits as gait files "
+                                     "(docs/gait-files.md).")
+    gts.add_argument("action", choices=("list", "check", "export"))
+    gts.add_argument("names", nargs="*", metavar="NAME_OR_FILE",
+                     help="export: built-in gaits (default: every cyclic one); check: files")
+    gts.add_argument("--out", default="gaits", help="export: output directory (gaits/)")
+    gts.add_argument("--gait-path", default="", metavar="DIRS",
+                     help="list: user gait directories before the installed library (':'-separated)")
+    gts.set_defaults(func=cmd_gaits)
+
+    opt = sub.add_parser("optimize", help="find a gait by CMA-ES on the rolling model",
+                         description="CMA-ES over Fourier gaits on the rolling model (damping 1 on "
+                                     "roll, pitch, yaw; kp 20, kd 0.4 unless -p says otherwise), "
+                                     "on every core; writes NAME.yaml (a gait file with its "
+                                     "measured performance), NAME.png and NAME.md.")
+    opt.add_argument("--name", required=True, help="the gait's name (and file name)")
+    opt.add_argument("--objective", choices=("translate", "turn", "mix"), default="translate")
+    opt.add_argument("--direction", type=float, nargs=2, default=[1.0, 0.0], metavar=("DX", "DY"),
+                     help="translate: direction in base_link (1 0: forward, 0 1: left)")
+    opt.add_argument("--any-direction", action="store_true", help="translate: fastest in any direction")
+    opt.add_argument("--sense", type=float, default=1.0, help="turn: +1 counter-clockwise, -1 clockwise")
+    opt.add_argument("--weights", type=float, nargs=3, default=[0.0, 0.0, 0.0],
+                     metavar=("WX", "WY", "WYAW"), help="mix: score = WX vx + WY vy + WYAW yaw_rate")
+    opt.add_argument("--cross-weight", type=float, default=1.0,
+                     help="translate/turn: weight of the unwanted motion (default 1)")
+    opt.add_argument("--harmonics", type=int, default=2, help="Fourier harmonics per leg (2)")
+    opt.add_argument("--period-range", type=float, nargs=2, default=[0.4, 3.0], metavar=("LOW", "HIGH"),
+                     help="period search range, s (0.4 3)")
+    opt.add_argument("--population", type=int, default=12)
+    opt.add_argument("--generations", type=int, default=20)
+    opt.add_argument("--sigma", type=float, default=0.08, help="initial step in the [0, 1] code")
+    opt.add_argument("--seed", type=int, default=1)
+    opt.add_argument("--start", metavar="GAIT",
+                     help="start from this Fourier gait (library or gait3; default: the best of a "
+                          "scan of Gait 3's family and of winding gaits)")
+    opt.add_argument("--no-winding", action="store_true",
+                     help="no gaits whose legs turn on (for leg joints that cannot turn without limit)")
+    opt.add_argument("--max-leg-speed", type=float, default=0.0,
+                     help="leg speed limit, rad/s (0: the motor's max_leg_speed, 10)")
+    opt.add_argument("--clearance", type=float, default=0.01, help="least leg height above the floor, m")
+    opt.add_argument("--tracking-error", type=float, default=0.2, help="largest leg tracking error, rad")
+    opt.add_argument("--robustness", type=float, default=0.1,
+                     help="relative change of each body parameter in the robustness check (0.1)")
+    opt.add_argument("--description", default="", help="the gait file's description")
+    _add_measurement_options(opt, "gaits")
+    opt.set_defaults(func=cmd_optimize)
+
+    swp = sub.add_parser("sweep", help="body parameters against gaits on the rolling model",
+                         description="Scale each body parameter alone by each factor and run every "
+                                     "gait on every body (all cores); --reoptimize re-optimises "
+                                     "the named gaits per body. Writes sweep.csv and figures of "
+                                     "speed, turning rate and friction needed.")
+    swp.add_argument("--gaits", nargs="+", metavar="GAIT",
+                     help="gaits to sweep (default: gait3 and every library gait with performance)")
+    swp.add_argument("--parameters", nargs="+", metavar="NAME",
+                     help="body parameters (default: hull_radius hull_mass hull_com_depth leg_mass "
+                          "leg_length hip_offset body_mass)")
+    swp.add_argument("--factors", nargs="+", type=float, default=[0.7, 0.85, 1.0, 1.15, 1.3])
+    swp.add_argument("--reoptimize", nargs="+", default=[], metavar="GAIT",
+                     help="re-optimise these gaits on every body (short CMA-ES from the gait)")
+    swp.add_argument("--population", type=int, default=8, help="re-optimisation population (8)")
+    swp.add_argument("--generations", type=int, default=6, help="re-optimisation generations (6)")
+    _add_measurement_options(swp, "sweep")
+    swp.set_defaults(func=cmd_sweep)
 
     fig = sub.add_parser("figures", help="regenerate the paper's figures and result table",
                          description="Figs. 10, 12, 13-17 of the paper and a table of net roll, "

@@ -15,10 +15,10 @@ from rrrobot_gaits.gaits import (
     LegReference,
     References,
     TransitionMove,
-    make_gait,
     sampled,
     transition_time,
 )
+from rrrobot_gaits.library import GaitLibrary, make_named_gait
 from rrrobot_gaits.pd import PDController, PDGains
 from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 
@@ -34,6 +34,19 @@ class _Schedule:
     transition_begin: float
     hold: tuple[float, float]
     """Where the legs stay before ``transition_begin`` (the start delay)."""
+    turns: tuple[float, float] = (0.0, 0.0)
+    """Whole turns (rad) added to the gait's angles: see :func:`whole_turns`."""
+
+
+def whole_turns(pose: tuple[float, float], start: tuple[float, float]) -> tuple[float, float]:
+    """Per leg, the multiple of 2 pi to add to a gait's angles so that legs more than a full
+    turn from its start pose (after a winding gait) join it at the nearest equivalent pose
+    instead of unwinding every turn; 0 for legs within a turn of it, which keep their path."""
+    out = []
+    for p, s in zip(pose, start, strict=True):
+        turns = round((p - s) / (2.0 * math.pi)) if abs(p - s) > 2.0 * math.pi else 0
+        out.append(2.0 * math.pi * turns)
+    return (out[0], out[1])
 
 
 class GaitController:
@@ -53,16 +66,18 @@ class GaitController:
         gait3: Gait3Settings | None = None,
         gains: PDGains | None = None,
         start_delay: float = GAIT_CONTROLLER["start_delay"].default,
+        library: GaitLibrary | None = None,
     ) -> None:
         if not (math.isfinite(start_delay) and start_delay >= 0.0):
             raise GaitError(f"start_delay must be >= 0 s, got {start_delay}")
         self.start_delay = start_delay
         self.gait3 = gait3 or Gait3Settings()
         self.cycles = cycles
+        self.library = library
         self.pd = PDController(gains)
         self._pending = gait
         self._schedule: _Schedule | None = None
-        make_gait(gait, cycles=cycles, gait3=self.gait3)  # validate now, not at first tick
+        self._make(gait)  # validate now, not at first tick
 
     @property
     def gait_name(self) -> str:
@@ -83,8 +98,7 @@ class GaitController:
         """
         if cycles is not None:
             self.cycles = cycles
-        gait = make_gait(name, cycles=self.cycles, gait3=self.gait3, pose=pose)
-        self._start(gait, t, pose)
+        self._start(self._make(name, pose), t, pose)
 
     def request(self, name: str, t: float, pose: tuple[float, float]) -> bool:
         """Select ``name`` unless it is the gait running now (selected, and not finished):
@@ -112,17 +126,26 @@ class GaitController:
         if len(targets) != 2 or not all(math.isfinite(v) for v in targets):
             raise GaitError(f"leg targets must be two finite angles, got {targets}")
         current = self.reference(t).position
-        gait = make_gait("manual", pose=(float(targets[0]), float(targets[1])))
-        self._start(gait, t, current)
+        gait = self._make("manual", (float(targets[0]), float(targets[1])))
+        self._start(gait, t, current, wrap=False)  # the targets are absolute angles
 
-    def _start(self, gait: Gait, t: float, pose: tuple[float, float], delay: float = 0.0) -> None:
+    def _make(self, name: str, pose: tuple[float, float] = (0.0, 0.0)) -> Gait:
+        """Gait ``name``, built-in or from the library, with this controller's settings."""
+        return make_named_gait(name, cycles=self.cycles, gait3=self.gait3, pose=pose,
+                               library=self.library)
+
+    def _start(self, gait: Gait, t: float, pose: tuple[float, float], delay: float = 0.0,
+               *, wrap: bool = True) -> None:
         transition = None
         start = t + delay
         begin = start
-        if max(abs(a - b) for a, b in zip(pose, gait.start_pose, strict=True)) > POSE_TOLERANCE:
-            transition = TransitionMove(pose, gait.start_pose, transition_time(pose, gait.start_pose))
+        turns = whole_turns(pose, gait.start_pose) if wrap else (0.0, 0.0)
+        target = (gait.start_pose[0] + turns[0], gait.start_pose[1] + turns[1])
+        if max(abs(a - b) for a, b in zip(pose, target, strict=True)) > POSE_TOLERANCE:
+            transition = TransitionMove(pose, target, transition_time(pose, target))
             begin = start + transition.duration
-        self._schedule = _Schedule(gait, begin, transition, start, (float(pose[0]), float(pose[1])))
+        self._schedule = _Schedule(gait, begin, transition, start, (float(pose[0]), float(pose[1])),
+                                   turns)
 
     def gait_time(self, t: float) -> float:
         """Seconds since the current gait proper started (negative during the joining move)."""
@@ -143,7 +166,11 @@ class GaitController:
             return LegReference(s.hold)
         if s.transition is not None and t < s.begin:
             return s.transition.reference(t - s.transition_begin)
-        return s.gait.reference(t - s.begin)
+        reference = s.gait.reference(t - s.begin)
+        if s.turns == (0.0, 0.0):
+            return reference
+        return LegReference((reference.position[0] + s.turns[0], reference.position[1] + s.turns[1]),
+                            reference.velocity, reference.acceleration)
 
     def references(self, times: NDArray[np.float64]) -> References:
         """:meth:`reference` at each of ``times`` (rows as :data:`rrrobot_gaits.gaits.References`):
@@ -163,6 +190,8 @@ class GaitController:
         running = ~holding & ~moving
         if running.any():
             rows[running] = s.gait.references(t[running] - s.begin)
+            rows[running, 0] += s.turns[0]
+            rows[running, 1] += s.turns[1]
         return rows
 
     def command(
@@ -173,7 +202,6 @@ class GaitController:
         The first call starts the configured gait from the measured pose.
         """
         if self._schedule is None:
-            gait = make_gait(self._pending, cycles=self.cycles, gait3=self.gait3, pose=position)
-            self._start(gait, t, position, self.start_delay)
+            self._start(self._make(self._pending, position), t, position, self.start_delay)
         reference = self.reference(t)
         return self.pd.compute(reference, position, velocity), reference

@@ -108,6 +108,32 @@ def quintic_ramp(u: float) -> tuple[float, float, float]:
     )
 
 
+def ramp_envelope(t: float, ramp_time: float, ramp_down_at: float | None) -> tuple[float, float, float]:
+    """e(t), e_dot(t), e_ddot(t): a quintic ramp 0 -> 1 over [0, ramp_time], times, when
+    ``ramp_down_at`` is given, a ramp 1 -> 0 over [ramp_down_at, ramp_down_at + ramp_time]."""
+    r = ramp_time
+    up, d_up, dd_up = quintic_ramp(t / r)
+    if ramp_down_at is None:
+        return (up, d_up / r, dd_up / (r * r))
+    q, dq, ddq = quintic_ramp((t - ramp_down_at) / r)
+    down, d_down, dd_down = 1.0 - q, -dq, -ddq
+    return (up * down, (d_up * down + up * d_down) / r,
+            (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r))
+
+
+def ramp_envelopes(t: NDArray[np.float64], ramp_time: float, ramp_down_at: float | None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`ramp_envelope` at each of ``t``, by the same formulas."""
+    r = ramp_time
+    up, d_up, dd_up = _quintic_ramps(t / r)
+    if ramp_down_at is None:
+        return up, d_up / r, dd_up / (r * r)
+    q, dq, ddq = _quintic_ramps((t - ramp_down_at) / r)
+    down, d_down, dd_down = 1.0 - q, -dq, -ddq
+    return (up * down, (d_up * down + up * d_down) / r,
+            (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r))
+
+
 def _quintic_ramps(u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
                                                       NDArray[np.float64]]:
     """:func:`quintic_ramp` at each of ``u``, by the same formulas."""
@@ -278,28 +304,12 @@ class SinusoidGait(Gait):
         they do (a short run, a long ramp) it still starts and ends at rest with continuous
         rate and acceleration, instead of jumping from the unfinished ramp up to 1.
         """
-        r = self.ramp_time
-        up, d_up, dd_up = quintic_ramp(t / r)
-        if not self.cycles:
-            return (up, d_up / r, dd_up / (r * r))
-        q, dq, ddq = quintic_ramp((t - self.cycles * self.period) / r)
-        down, d_down, dd_down = 1.0 - q, -dq, -ddq
-        return (up * down, (d_up * down + up * d_down) / r,
-                (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r))
+        return ramp_envelope(t, self.ramp_time, self.cycles * self.period if self.cycles else None)
 
     def references(self, times: NDArray[np.float64]) -> References:
         """:meth:`reference` at each time, by the same formulas on arrays."""
         t = np.asarray(times, dtype=np.float64)
-        r = self.ramp_time
-        up, d_up, dd_up = _quintic_ramps(t / r)
-        if not self.cycles:
-            e, de, dde = up, d_up / r, dd_up / (r * r)
-        else:
-            q, dq, ddq = _quintic_ramps((t - self.cycles * self.period) / r)
-            down, d_down, dd_down = 1.0 - q, -dq, -ddq
-            e = up * down
-            de = (d_up * down + up * d_down) / r
-            dde = (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r)
+        e, de, dde = ramp_envelopes(t, self.ramp_time, self.cycles * self.period if self.cycles else None)
         a, w = self.amplitude, self.frequency
         rows = np.empty((len(t), 6))
         for leg, (beta, gamma) in enumerate(zip(self.phase, self.offset, strict=True)):
