@@ -27,7 +27,6 @@ from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
 from rrrobot_msgs_py.timing import RateLimiter
 from rrrobot_sim import configure as sim_configure
-from rrrobot_sim import rolling
 from rrrobot_sim.imu import ImuSensor
 from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, SimulationState
 
@@ -69,13 +68,13 @@ class RunResult:
 
     @property
     def rest_position(self) -> NDArray[np.float64] | None:
-        """Rest-equivalent x, y of B (:func:`rrrobot_sim.rolling.rest_equivalent_xy`) with
+        """Rest-equivalent x, y of B (:func:`rrrobot_msgs_py.conversions.rest_equivalent_xy`) with
         the initial pitch as reference, m; None without a position."""
         if self.position is None or self.pitch is None:
             return None
         radius = sim_configure.rolling_parameters(self.config.simulator).radius
-        x, y = rolling.rest_equivalent_xy(self.position[:, 0], self.position[:, 1], self.roll,
-                                                self.pitch, self.yaw, radius, float(self.pitch[0]))
+        x, y = conversions.rest_equivalent_xy(self.position[:, 0], self.position[:, 1], self.roll,
+                                              self.pitch, self.yaw, radius, float(self.pitch[0]))
         return np.column_stack([x, y])
 
     @property

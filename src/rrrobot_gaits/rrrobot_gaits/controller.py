@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from rrrobot_gaits.gaits import (
     Gait,
@@ -109,6 +109,27 @@ class GaitController:
         current = self.reference(t).position
         gait = make_gait("manual", pose=(float(targets[0]), float(targets[1])))
         self._start(gait, t, current)
+
+    def extend(self, cycles: int, t: float) -> bool:
+        """Run the current gait ``cycles`` cycles in all, counted from its own start.
+
+        A gait's cycle count only decides when it winds down to rest, so the reference up to
+        now is unchanged while the gait has not begun to wind down (``t`` before the end of its
+        last cycle): then the change is seamless and True is returned. Otherwise (no finite
+        cyclic gait, or one already on its way out) nothing changes and False is returned.
+        """
+        if self._schedule is None or cycles < 1:
+            return False
+        gait = self._schedule.gait
+        period = gait.period
+        if period is None or gait.cycles == 0 or self.gait_time(t) >= gait.cycles * period:
+            return False
+        self._schedule = replace(self._schedule, gait=replace(gait, cycles=cycles))  # type: ignore[type-var]
+        return True
+
+    def hold_at(self, target: tuple[float, float], t: float, pose: tuple[float, float]) -> None:
+        """Move the legs from ``pose`` to ``target`` (a rest-to-rest move) and hold them there."""
+        self._start(make_gait("hold", pose=target), t, pose)
 
     def _start(self, gait: Gait, t: float, pose: tuple[float, float], delay: float = 0.0) -> None:
         transition = None

@@ -8,6 +8,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import TypeVar
+
+import numpy as np
+from numpy.typing import NDArray
 
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.messages import UNKNOWN_COVARIANCE, ImuMsg, JointStateMsg, OdometryMsg
@@ -33,6 +37,32 @@ def roll_yaw_from_quaternion(q: Sequence[float]) -> tuple[float, float]:
     roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
     yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
     return roll, yaw
+
+
+def attitude_from_quaternion(q: Sequence[float]) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) of a quaternion (x, y, z, w) of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    x, y, z, w = q
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2.0 * (w * y - x * z))))
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+FloatOrArray = TypeVar("FloatOrArray", float, NDArray[np.float64])
+
+
+def rest_equivalent_xy(x: FloatOrArray, y: FloatOrArray, roll: FloatOrArray, pitch: FloatOrArray,
+                       yaw: FloatOrArray, radius: float,
+                       reference_pitch: float) -> tuple[FloatOrArray, FloatOrArray]:
+    """Where B would be after rolling back, to first order, to roll 0 and ``reference_pitch``.
+
+    x - R[(p - p0) cos(yaw) + roll sin(yaw) cos(p)], y - R[(p - p0) sin(yaw) - roll cos(yaw) cos(p)]:
+    the reversible rocking stripped from the net locomotion, m (floats or arrays alike). The
+    simulator's summary applies it to the truth, the steering to the odometry's estimate.
+    """
+    dp = pitch - reference_pitch
+    c, s, cp = np.cos(yaw), np.sin(yaw), np.cos(pitch)
+    return (x - radius * (dp * c + roll * s * cp), y - radius * (dp * s - roll * c * cp))
 
 
 def _diagonal(values: Sequence[float]) -> tuple[float, ...]:

@@ -201,6 +201,9 @@ SIMULATOR = _table(
                   "needs more is warned about", "", 1e-3, 10.0),
 )
 
+ROLLING_RADIUS = ParameterSpec("radius", 0.2, "Rolling radius r in nu = r roll_rate (paper: b); the "
+                               "steering's rest-equivalent position rolls back by it", "m", 1e-4, 100.0)
+
 GAIT_CONTROLLER = _table(
     ParameterSpec("gait", "gait3", "Gait to track", choices=GAIT_NAMES),
     ParameterSpec("kp", 2.0, "PD proportional gain", "N m/rad", 0.0, 1000.0),
@@ -222,6 +225,22 @@ GAIT_CONTROLLER = _table(
     ParameterSpec("offset", [0.0, math.pi / 2], "Gait 3 offsets (gamma_1, gamma_2)", "rad",
                   -100.0, 100.0, length=2),
     ParameterSpec("ramp_time", 1.0, "Gait 3 envelope ramp time", "s", 1e-3, 100.0),
+    # Steering (rrrobot_gaits.steering): cmd_vel and goal_pose turned into library gaits.
+    ParameterSpec("enable_stamped_cmd_vel", True, "cmd_vel is geometry_msgs/TwistStamped (as Jazzy's "
+                  "diff_drive_controller reads it); false: geometry_msgs/Twist (Nav2's parameter)",
+                  read_only=True),
+    ParameterSpec("cmd_vel_timeout", 0.5, "A cmd_vel older than this (by its stamp, or its arrival if "
+                  "unstamped) counts as zero: the gait winds down and the legs hold", "s", 1e-3, 600.0),
+    ParameterSpec("heading_hysteresis", math.radians(10.0), "A translating gait in use is kept while its "
+                  "direction is within this of the best one's (and a turn on a tie goes on)", "rad",
+                  0.0, math.pi / 2),
+    ParameterSpec("turn_threshold", math.radians(50.0), "The robot turns first when no translating gait "
+                  "points within this of the way to go", "rad", 0.0, math.pi),
+    ParameterSpec("goal_tolerance", 2e-3, "A goal is reached when the rest-equivalent estimate is within "
+                  "this of it", "m", 1e-6, 10.0),
+    ParameterSpec("settle_tolerance", 2e-4, "At the goal, the robot has come to rest once its estimate is "
+                  "within this of the rest-equivalent position", "m", 1e-7, 1.0),
+    ROLLING_RADIUS,
 )
 
 ODOMETRY = _table(
@@ -236,7 +255,7 @@ ODOMETRY = _table(
                   0.0, 600.0, length=2, read_only=True),
     *IMU_FIGURES,
     SIMULATOR["gravity"],
-    ParameterSpec("radius", 0.2, "Rolling radius r in nu = r roll_rate (paper: b)", "m", 1e-4, 100.0),
+    ROLLING_RADIUS,
     ParameterSpec("publish_rate", 200.0, "Maximum odom publication rate", "Hz", 1.0, 10000.0),
     ParameterSpec("odom_frame", "odom", "Fixed frame (REP-105)"),
     ParameterSpec("base_frame", "base_link", "Body frame (REP-105)"),

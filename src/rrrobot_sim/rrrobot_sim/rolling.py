@@ -19,11 +19,9 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
-
+from rrrobot_msgs_py.conversions import rest_equivalent_xy
 from rrrobot_msgs_py.parameters import SIMULATOR
 from rrrobot_sim import _generated_rolling as reference
 from rrrobot_sim.parameters import ParameterError, RobotParameters
@@ -271,22 +269,6 @@ class RollingModel:
         x, y = rest_equivalent_xy(float(state[0]), float(state[1]), float(state[2]), float(state[3]),
                                   float(state[4]), self.parameters.radius, reference_pitch)
         return float(x), float(y)
-
-
-FloatOrArray = TypeVar("FloatOrArray", float, NDArray[np.float64])
-
-
-def rest_equivalent_xy(x: FloatOrArray, y: FloatOrArray, roll: FloatOrArray, pitch: FloatOrArray,
-                             yaw: FloatOrArray, radius: float,
-                             reference_pitch: float) -> tuple[FloatOrArray, FloatOrArray]:
-    """Where B would be after rolling back, to first order, to roll 0 and ``reference_pitch``.
-
-    x - R[(p - p0) cos(yaw) + roll sin(yaw) cos(p)], y - R[(p - p0) sin(yaw) - roll cos(yaw) cos(p)]:
-    the reversible rocking stripped from the net locomotion, m (floats or arrays alike).
-    """
-    dp = pitch - reference_pitch
-    c, s, cp = np.cos(yaw), np.sin(yaw), np.cos(pitch)
-    return (x - radius * (dp * c + roll * s * cp), y - radius * (dp * s - roll * c * cp))
 
 
 def body_angular_velocity(roll: float, pitch: float, roll_rate: float, pitch_rate: float,
