@@ -21,10 +21,10 @@ OUTPUT = ROOT / "src/rrrobot_msgs_py/rrrobot_msgs_py/_embedded_definitions.py"
 
 def generate() -> str:
     from rrrobot_msgs_py import definitions
-    from rrrobot_msgs_py.names import TOPIC_TYPES
+    from rrrobot_msgs_py.names import MESSAGE_TYPES
 
     shares = definitions.share_directories()
-    types = sorted(set(TOPIC_TYPES.values()))
+    types = sorted(MESSAGE_TYPES)
     texts = {t: definitions.full_definition(t, shares) for t in types}
     hashes = {t: definitions.type_hash(t, shares) for t in types}
     return (

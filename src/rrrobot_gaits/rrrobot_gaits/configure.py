@@ -11,9 +11,12 @@ from rrrobot_gaits.controller import GaitController
 from rrrobot_gaits.gaits import Gait, Gait3Settings
 from rrrobot_gaits.library import GaitLibrary, make_named_gait
 from rrrobot_gaits.pd import PDGains
+from rrrobot_gaits.steering import GaitMotion, Steering, SteeringSettings
 
 GAIN_PARAMETERS = frozenset({"kp", "kd", "torque_limit", "feedforward_inertia"})
 GAIT3_PARAMETERS = frozenset({"amplitude", "frequency", "phase", "offset", "ramp_time"})
+STEERING_PARAMETERS = frozenset({"cmd_vel_timeout", "heading_hysteresis", "turn_threshold",
+                                 "goal_tolerance", "settle_tolerance", "radius"})
 
 
 def gains(values: Mapping[str, Any]) -> PDGains:
@@ -42,3 +45,25 @@ def gait(values: Mapping[str, Any]) -> Gait:
     """The gait the ``gait`` parameter names, built-in or from the library, as configured."""
     return make_named_gait(values["gait"], cycles=values["cycles"], gait3=gait3_settings(values),
                            library=library(values))
+
+
+def motions(gait_library: GaitLibrary) -> tuple[GaitMotion, ...]:
+    """What each library gait with measured performance does: the steering's choices."""
+    return tuple(GaitMotion(f.name, f.gait.period, f.performance.velocity, f.performance.yaw_rate)
+                 for f in gait_library.with_performance() if f.performance is not None)
+
+
+def steering_settings(values: Mapping[str, Any]) -> SteeringSettings:
+    return SteeringSettings(**{name: float(values[name]) for name in STEERING_PARAMETERS})
+
+
+def steering(values: Mapping[str, Any], gait_library: GaitLibrary) -> Steering | None:
+    """The steering over the library's measured gaits, with the ``goal`` parameter's goal set;
+    None when no library gait carries a measured motion (cmd_vel and goals are then refused)."""
+    choices = motions(gait_library)
+    if not any(m.speed > 0.0 or m.yaw_rate != 0.0 for m in choices):
+        return None
+    result = Steering(choices, steering_settings(values))
+    if values["goal"]:
+        result.set_goal(values["goal"][0], values["goal"][1])
+    return result

@@ -11,6 +11,14 @@ that runs already changes nothing. ``leg_targets`` drive the ``manual`` gait; ga
 3's shape are retunable live. Unknown gait names and bad targets are refused with the list of
 valid gaits (log and /diagnostics) and the current gait goes on. On shutdown it sends a zero
 torque command and waits (at most 0.5 s) until the simulator has acknowledged it.
+
+Steering (:mod:`rrrobot_gaits.steering`) lives here too: ``cmd_vel`` (TwistStamped, or Twist
+with ``enable_stamped_cmd_vel`` false) and ``goal_pose`` (or the ``goal`` parameter) choose
+among the library's measured gaits, with ``odom`` as the estimate. Go-to-goal is not a separate
+node publishing ``cmd_vel`` because the final approach is counted in gait cycles: only the node
+that knows the running gait's phase and each gait's step can stop a cycle short of
+overshooting, and a velocity stream cannot say "three more cycles". The end of a goal (reached,
+or no gait gets closer) is said on /diagnostics (``goal``).
 """
 
 from __future__ import annotations
@@ -25,15 +33,25 @@ from rclpy.parameter import Parameter
 from rrrobot_gaits import configure
 from rrrobot_gaits.answering import AnswerPolicy
 from rrrobot_gaits.gaits import GaitError
+from rrrobot_gaits.steering import BodyPose
 from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.cdr import CdrError
-from rrrobot_msgs_py.messages import DiagnosticStatusMsg, JointStateMsg, StringMsg
+from rrrobot_msgs_py.messages import (
+    DiagnosticStatusMsg,
+    JointStateMsg,
+    OdometryMsg,
+    PoseStampedMsg,
+    StringMsg,
+    TwistMsg,
+    TwistStampedMsg,
+)
 from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 from rrrobot_msgs_py.qos import LATCHED_PLAIN_READER
 from rrrobot_msgs_py.ros import (
     Diagnostics,
     ParameterBinder,
     RawPublisher,
+    message_class,
     msg_type,
     qos_profile,
     spin_node,
@@ -73,6 +91,18 @@ class GaitControllerNode(Node):
                                  qos_profile(LATCHED_PLAIN_READER), raw=True)
         self.create_subscription(msg_type(names.LEG_TARGETS), names.LEG_TARGETS, self._on_targets,
                                  topic_qos(names.LEG_TARGETS), raw=True)
+        self.steering = configure.steering(v, self.controller.library or configure.library(v))
+        self._stamped_cmd_vel = bool(v["enable_stamped_cmd_vel"])
+        cmd_vel_type = msg_type(names.CMD_VEL) if self._stamped_cmd_vel else \
+            message_class(names.CMD_VEL_UNSTAMPED_TYPE)
+        self.create_subscription(cmd_vel_type, names.CMD_VEL, self._on_cmd_vel,
+                                 topic_qos(names.CMD_VEL), raw=True)
+        self.create_subscription(msg_type(names.GOAL_POSE), names.GOAL_POSE, self._on_goal_pose,
+                                 topic_qos(names.GOAL_POSE), raw=True)
+        self.create_subscription(msg_type(names.ODOM), names.ODOM, self._on_odom,
+                                 topic_qos(names.ODOM), raw=True)
+        self._pose: BodyPose | None = None
+        self._goal_said = False
         self._last_state: JointStateMsg | None = None
         self.get_logger().info(f"tracking {v['gait']} (kp {v['kp']:g}, kd {v['kd']:g}), "
                                f"at most {v['control_rate']:g} Hz")
@@ -113,6 +143,8 @@ class GaitControllerNode(Node):
         t = msg.stamp_ns / NANOSECONDS
         if decision.time_went_back:
             self.controller = configure.controller({**self.params.values, "gait": self.controller.gait_name})
+            self.steering = configure.steering(self.params.values, configure.library(self.params.values))
+            self._pose, self._goal_said = None, False
             self.diagnostics.report(DiagnosticStatusMsg.WARN, "time went back",
                                     f"sim time jumped back to {t:.3f} s (a restarted simulator or a "
                                     f"replayed bag): {self.controller.gait_name} starts afresh", msg.stamp_ns)
@@ -122,10 +154,80 @@ class GaitControllerNode(Node):
                                    f"{self.params.values['control_rate']:g} Hz is below its state rate)")
         if not decision.answer:
             return
+        if self.steering is not None:
+            self._steer(t, legs, msg.stamp_ns)
         torques, reference = self.controller.command(t, legs, rates)
         self._command_pub.publish(conversions.leg_command(msg.stamp_ns, torques).encode())
         self._reference_pub.publish(conversions.leg_reference(
             msg.stamp_ns, reference.position, reference.velocity).encode())
+
+    def _steer(self, t: float, legs: tuple[float, float], stamp_ns: int) -> None:
+        assert self.steering is not None
+        started = self.steering.update(t, self.controller, legs, self._pose)
+        if started is not None:
+            self.get_logger().info(f"steering: {self.steering.reason} at t = {t:.3f} s")
+            self.set_parameters([Parameter("gait", Parameter.Type.STRING, started)])
+        if self.steering.goal_done and not self._goal_said:
+            self._goal_said = True
+            level = DiagnosticStatusMsg.OK if self.steering.goal_reached else DiagnosticStatusMsg.WARN
+            goal = self.steering.goal or (math.nan, math.nan)
+            self.diagnostics.report(level, "goal", self.steering.reason, stamp_ns,
+                                    {"goal_x": goal[0], "goal_y": goal[1],
+                                     "reached": self.steering.goal_reached}, log=False)
+            self.get_logger().info(f"steering: {self.steering.reason}")
+
+    def _on_odom(self, data: bytes) -> None:
+        try:
+            self._pose = BodyPose(*conversions.planar_pose(OdometryMsg.decode(data)))
+        except CdrError as exc:
+            self._reject("rejected odom", str(exc))
+
+    def _on_cmd_vel(self, data: bytes) -> None:
+        try:
+            if self._stamped_cmd_vel:
+                stamped = TwistStampedMsg.decode(data)
+                twist, stamp_ns = stamped.twist, stamped.stamp_ns
+            else:
+                twist, stamp_ns = TwistMsg.decode(data), 0
+        except CdrError as exc:
+            self._reject("rejected cmd_vel", str(exc))
+            return
+        if self.steering is None:
+            self._reject("rejected cmd_vel", "no library gait has a measured motion to steer with")
+            return
+        now, _ = self._now()
+        # A stamp says when the command was meant (diff_drive_controller ages it by its stamp);
+        # an unstamped or zero-stamped one counts from its arrival.
+        t = stamp_ns / NANOSECONDS if stamp_ns else now
+        try:
+            self.steering.command_velocity(t, (twist.linear[0], twist.linear[1]), twist.angular[2],
+                                           self._pose)
+        except GaitError as exc:
+            self._reject("rejected cmd_vel", str(exc))
+
+    def _on_goal_pose(self, data: bytes) -> None:
+        try:
+            goal = PoseStampedMsg.decode(data)
+        except CdrError as exc:
+            self._reject("rejected goal_pose", str(exc))
+            return
+        odom_frame = names.ODOM_FRAME
+        if goal.frame_id not in ("", odom_frame):
+            self._reject("rejected goal_pose", f"goal_pose must be in {odom_frame!r}, got {goal.frame_id!r}")
+            return
+        self._set_goal(goal.position[0], goal.position[1])
+
+    def _set_goal(self, x: float, y: float) -> None:
+        if self.steering is None:
+            self._reject("rejected goal", "no library gait has a measured motion to steer with")
+            return
+        try:
+            self.steering.set_goal(x, y)
+        except GaitError as exc:
+            self._reject("rejected goal", str(exc))
+            return
+        self._goal_said = False
+        self.get_logger().info(f"steering: goal ({x:.4f}, {y:.4f}) m in {names.ODOM_FRAME}")
 
     def _on_gait_topic(self, data: bytes) -> None:
         try:
@@ -170,6 +272,10 @@ class GaitControllerNode(Node):
         if "gait" in changes:
             t, pose = self._now()
             self.controller.request(merged["gait"], t, pose)  # GaitError refuses the change
+        if self.steering is not None and configure.STEERING_PARAMETERS & changes.keys():
+            self.steering.settings = configure.steering_settings(merged)
+        if "goal" in changes and merged["goal"]:
+            self._set_goal(merged["goal"][0], merged["goal"][1])
 
     def on_shutdown(self) -> None:
         """Leave the motors unpowered: a zero command answering the last state, and wait

@@ -262,6 +262,56 @@ class PoseStampedMsg:
 
 
 @dataclass(frozen=True)
+class TwistMsg:
+    """geometry_msgs/msg/Twist: linear (m/s) and angular (rad/s) velocity, as ``cmd_vel`` in
+    ``base_link`` (linear x, y and angular z used)."""
+
+    TYPE: ClassVar[str] = "geometry_msgs/msg/Twist"
+    linear: Vector3
+    angular: Vector3
+
+    def write(self, w: CdrWriter) -> None:
+        w.float64_array(self.linear)
+        w.float64_array(self.angular)
+
+    @classmethod
+    def read(cls, r: CdrReader) -> TwistMsg:
+        return cls(_vector3(r.float64_array(3)), _vector3(r.float64_array(3)))
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        self.write(w)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> TwistMsg:
+        return cls.read(CdrReader(data))
+
+
+@dataclass(frozen=True)
+class TwistStampedMsg:
+    """geometry_msgs/msg/TwistStamped: a :class:`TwistMsg` with its time and frame."""
+
+    TYPE: ClassVar[str] = "geometry_msgs/msg/TwistStamped"
+    stamp_ns: int
+    frame_id: str
+    twist: TwistMsg
+
+    def encode(self) -> bytes:
+        w = CdrWriter()
+        w.time(self.stamp_ns)
+        w.string(self.frame_id)
+        self.twist.write(w)
+        return w.getvalue()
+
+    @classmethod
+    def decode(cls, data: bytes | memoryview) -> TwistStampedMsg:
+        r = CdrReader(data)
+        stamp, frame = r.time(), r.string()
+        return cls(stamp, frame, TwistMsg.read(r))
+
+
+@dataclass(frozen=True)
 class MarkerMsg:
     """visualization_msgs/msg/Marker, the fields RViz and Foxglove draw primitives from.
 
@@ -385,7 +435,7 @@ class MarkerArrayMsg:
 MESSAGE_CLASSES: dict[str, type] = {
     cls.TYPE: cls
     for cls in (JointStateMsg, ImuMsg, OdometryMsg, ClockMsg, StringMsg, DiagnosticArrayMsg,
-                PoseStampedMsg, MarkerArrayMsg)
+                PoseStampedMsg, MarkerArrayMsg, TwistMsg, TwistStampedMsg)
 }
 """Message type name -> dataclass with ``decode``."""
 

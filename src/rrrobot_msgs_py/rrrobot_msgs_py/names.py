@@ -18,6 +18,7 @@ ODOM = "odom"
 GROUND_TRUTH = "ground_truth"
 ROBOT_MARKERS = "robot_markers"
 GOAL_POSE = "goal_pose"
+CMD_VEL = "cmd_vel"
 
 LEG_JOINTS = ("leg1_joint", "leg2_joint")
 BODY_JOINTS = {"yaw": ("body_yaw_joint",), "roll_yaw": ("body_roll_joint", "body_yaw_joint"),
@@ -50,8 +51,14 @@ TOPIC_TYPES = {
     GROUND_TRUTH: "nav_msgs/msg/Odometry",
     ROBOT_MARKERS: "visualization_msgs/msg/MarkerArray",
     GOAL_POSE: "geometry_msgs/msg/PoseStamped",
+    CMD_VEL: "geometry_msgs/msg/TwistStamped",
 }
 """Every topic of the stack and its message type."""
+
+
+CMD_VEL_UNSTAMPED_TYPE = "geometry_msgs/msg/Twist"
+"""``cmd_vel``'s type when the gait controller's ``enable_stamped_cmd_vel`` is false (Nav2's
+parameter of that name); TwistStamped otherwise, as Jazzy's diff_drive_controller reads it."""
 
 
 def resolve(topic: str, namespace: str = "") -> str:
@@ -78,3 +85,5 @@ SECOND_ODOM = {method: f"{ODOM}_{method}" for method in ODOMETRY_METHODS}
 TOPIC_TYPES.update({topic: TOPIC_TYPES[ODOM] for topic in SECOND_ODOM.values()})
 IMU_ORIENTATIONS = ("true", "none")
 """What the simulated IMU's orientation field carries: the true attitude, or nothing (raw)."""
+MESSAGE_TYPES = frozenset({*TOPIC_TYPES.values(), CMD_VEL_UNSTAMPED_TYPE})
+"""Every message type the stack reads or writes (the codec's and the embedded definitions')."""

@@ -82,6 +82,8 @@ TOPIC_QOS = {
     # with depth 10) still gets every frame, and the marker node never waits for it.
     names.ROBOT_MARKERS: QosSpec(depth=NON_BLOCKING_DEPTH),
     names.GOAL_POSE: QosSpec(depth=10),
+    # What teleop_twist_keyboard, Nav2 and `ros2 topic pub` offer (reliable, volatile, depth 10).
+    names.CMD_VEL: QosSpec(depth=10),
     **{topic: STATE for topic in names.SECOND_ODOM.values()},
 }
 

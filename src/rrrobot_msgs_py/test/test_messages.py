@@ -24,9 +24,11 @@ from rrrobot_msgs_py.messages import (
     OdometryMsg,
     PoseStampedMsg,
     StringMsg,
+    TwistMsg,
+    TwistStampedMsg,
     decode,
 )
-from rrrobot_msgs_py.names import TOPIC_TYPES
+from rrrobot_msgs_py.names import MESSAGE_TYPES, TOPIC_TYPES
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -46,6 +48,8 @@ SAMPLES = [
     DiagnosticArrayMsg(9, (DiagnosticStatusMsg(1, "simulator: command", "rejected NaN", "rrrobot",
                                                (("joint", "leg1_joint"),)),)),
     PoseStampedMsg(11, "odom", (1.0, -2.0, 0.0), (0.0, 0.0, 0.6, 0.8)),
+    TwistMsg((0.5, -0.25, 0.0), (0.0, 0.0, 1.5)),
+    TwistStampedMsg(13_000_000_007, "base_link", TwistMsg((-1e-3, 2e-4, 0.125), (0.5, -0.5, -2.0))),
     MarkerArrayMsg((
         MarkerMsg(0, "", "", 0, MarkerMsg.SPHERE, MarkerMsg.DELETEALL),
         MarkerMsg(12_000_000_001, "odom", "robot/legs", 3, MarkerMsg.ARROW, MarkerMsg.ADD,
@@ -82,7 +86,7 @@ def test_truncated_and_foreign_bytes_raise() -> None:
     with pytest.raises(CdrError):
         decode("sensor_msgs/msg/Imu", b"\x01\x00")
     with pytest.raises(CdrError):
-        decode("geometry_msgs/msg/Twist", data)
+        decode("geometry_msgs/msg/Wrench", data)
 
 
 def test_quaternion_conventions() -> None:
@@ -128,7 +132,8 @@ def test_embedded_definitions_are_current() -> None:
 
 
 def test_definitions_cover_every_topic_type() -> None:
-    for type_name in set(TOPIC_TYPES.values()):
+    assert set(TOPIC_TYPES.values()) <= MESSAGE_TYPES
+    for type_name in MESSAGE_TYPES:
         text = definitions.full_definition(type_name)
         assert text.strip()
         assert definitions.type_hash(type_name).startswith("RIHS01_")
