@@ -35,15 +35,25 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
                         help=PARAMETER_HELP)
     parser.add_argument("--params", dest="params_files", action="append", default=[], metavar="FILE",
                         help="ROS params file (node: {ros__parameters: ...}; /** for all nodes)")
+    parser.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"),
+                        help="drive to (X, Y) in odom (m) with the odometry in the loop, then hold "
+                             "(parameter goal; the gait defaults to hold, the steering picks the rest)")
     parser.add_argument("--second-odometry", choices=ODOMETRY_METHODS, metavar="METHOD",
                         help="also run the odometry with this method (unicycle or rolling), on "
                              "odom_METHOD, so one bag holds both")
 
 
+GOAL_TIME_LIMIT = 1800.0
+"""Sim seconds a run to a ``--goal`` may take when no ``--duration`` is given (simulate)."""
+
+
 def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignore[no-untyped-def]
     from rrrobot_bringup.config import RunConfig
 
-    overrides = {"model": args.model, "gait": args.gait, "cycles": cycles}
+    goal = getattr(args, "goal", None)
+    # A run to a goal starts holding the legs: the steering picks every gait after that.
+    gait = args.gait or ("hold" if goal else None)
+    overrides = {"model": args.model, "gait": gait, "cycles": cycles, "goal": goal}
     base = None
     if getattr(args, "from_bag", None):
         from rrrobot_bags import BagReader
@@ -93,6 +103,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if args.duration <= 0:
             raise UsageError(f"--duration must be > 0 s, got {args.duration}")
         duration = args.duration
+    elif args.goal:
+        duration = GOAL_TIME_LIMIT  # the run ends when the goal does
     else:
         duration = default_duration(config, args.settle)
     output = None if args.no_record else Path(args.output or _default_output(config))
@@ -107,7 +119,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         result = run_offline(config, duration, progress=bar.update, second_odometry=second)
     bar.close()
     print(f"rrrobot simulate: {config.gait['gait']} on {config.simulator['model']}, "
-          f"{duration:.2f} s of sim time")
+          f"{float(result.time[-1]):.2f} s of sim time")
     print(format_summary(summary(result)))
     if result.friction_warnings:
         limit = config.simulator["friction_coefficient"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -22,7 +22,9 @@ from rrrobot_estimator import configure as estimator_configure
 from rrrobot_estimator.rolling import RollingState
 from rrrobot_estimator.unicycle import OdometryState
 from rrrobot_gaits import configure as gait_configure
+from rrrobot_gaits.controller import GaitController
 from rrrobot_gaits.gaits import GaitError
+from rrrobot_gaits.steering import BodyPose, Steering
 from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
@@ -69,6 +71,8 @@ class RunResult:
     friction_warnings: int = 0
     stopped: str | None = None
     """Why the run ended early (the rolling model's assumptions broke: which and when)."""
+    goal_outcome: str | None = None
+    """How a run to the ``goal`` parameter's point ended (the steering's last word)."""
 
     @property
     def rest_position(self) -> NDArray[np.float64] | None:
@@ -129,10 +133,15 @@ def run_offline(
     wall_start = time.perf_counter()
     stopped: str | None = None
     report_every = max(1, steps // 100)
+    steering = _goal_steering(config, controller)
     for k in range(steps + 1):
-        torques, reference = controller.command(state.time_ns / NANOSECONDS, state.legs, state.leg_rates)
+        t = state.time_ns / NANOSECONDS
+        if steering is not None:
+            # The estimate of the sample before: the node, too, steers by the odom it has.
+            steering.update(t, controller, state.legs, outputs.pose())
+        torques, reference = controller.command(t, state.legs, state.leg_rates)
         outputs.sample(k, state, torques, reference.position, reference.velocity)
-        if k == steps:
+        if k == steps or (steering is not None and steering.goal_done):
             break
         try:
             state = simulation.advance(torques, step_ns)
@@ -142,9 +151,26 @@ def run_offline(
         if progress is not None and k % report_every == 0:
             progress(state.time, steps * step_ns / NANOSECONDS)
     watch = simulation.contact_watch
-    return outputs.result(time.perf_counter() - wall_start, stopped,
-                          watch.worst_friction_ratio if watch else float("nan"),
-                          watch.friction_warnings if watch else 0)
+    result = outputs.result(time.perf_counter() - wall_start, stopped,
+                            watch.worst_friction_ratio if watch else float("nan"),
+                            watch.friction_warnings if watch else 0)
+    if steering is None:
+        return result
+    outcome = steering.reason if steering.goal_done else f"time ran out: {steering.reason}"
+    return replace(result, goal_outcome=outcome)
+
+
+def _goal_steering(config: RunConfig, controller: GaitController) -> Steering | None:
+    """The steering towards the ``goal`` parameter's point (None without a goal).
+
+    Raises GaitError when no library gait has a measured motion to steer with."""
+    if not config.gait["goal"]:
+        return None
+    steering = gait_configure.steering(config.gait, controller.library or gait_configure.library(config.gait))
+    if steering is None:
+        raise GaitError("a goal needs library gaits with measured performance to steer with; "
+                        "none has any (rrrobot gaits list)")
+    return steering
 
 
 def run_compiled(
@@ -222,6 +248,7 @@ class _Outputs:
                 bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
         self.columns = np.empty((samples, 16))
         self.filled = 0
+        self._estimate: tuple[int, OdometryState | RollingState, tuple[float, float, float]] | None = None
 
     def sample(self, k: int, state: SimulationState, torques: tuple[float, float],
                reference_position: tuple[float, float], reference_velocity: tuple[float, float]) -> None:
@@ -231,6 +258,7 @@ class _Outputs:
         imu = sim_configure.imu_message(self.imu_sensor, state)
         sample = estimator_configure.sample(imu)
         est = self.odometry.update(sample)
+        self._estimate = (t_ns, est, imu.angular_velocity)
         second = self.second
         second_est = None if second is None else second[1].update(sample)
         position = state.position or (0.0, 0.0, 0.0)
@@ -261,6 +289,15 @@ class _Outputs:
         bag.write(self.command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
         bag.write(self.reference_topic, t_ns, conversions.leg_reference(
             t_ns, reference_position, reference_velocity).encode())
+
+    def pose(self) -> BodyPose | None:
+        """The latest estimate as the steering reads it from ``odom`` (None before the first)."""
+        if self._estimate is None:
+            return None
+        t_ns, est, rates = self._estimate
+        msg = estimator_configure.message(t_ns, est, rates, self.odom_params["odom_frame"],
+                                          self.odom_params["base_frame"])
+        return BodyPose(*conversions.planar_pose(msg))
 
     def result(self, wall: float, stopped: str | None, peak_friction_ratio: float,
                friction_warnings: int) -> RunResult:
@@ -313,6 +350,16 @@ def summary(result: RunResult) -> dict[str, float | str]:
             "eq5_error_m": float(np.hypot(*(result.odom[-1] - true))),
             "peak_friction_ratio": result.peak_friction_ratio,
         })
+        goal = result.config.gait["goal"]
+        if goal:
+            values.update({
+                "goal_x_m": float(goal[0]),
+                "goal_y_m": float(goal[1]),
+                "goal_error_m": float(np.hypot(true[0] - goal[0], true[1] - goal[1])),
+                "goal_odometry_error_m": float(np.hypot(*(result.odom[-1] - np.asarray(goal)))),
+            })
+    if result.goal_outcome is not None:
+        values["goal_outcome"] = result.goal_outcome
     return values
 
 

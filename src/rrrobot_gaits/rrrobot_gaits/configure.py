@@ -49,7 +49,8 @@ def gait(values: Mapping[str, Any]) -> Gait:
 
 def motions(gait_library: GaitLibrary) -> tuple[GaitMotion, ...]:
     """What each library gait with measured performance does: the steering's choices."""
-    return tuple(GaitMotion(f.name, f.gait.period, f.performance.velocity, f.performance.yaw_rate)
+    return tuple(GaitMotion(f.name, f.gait.period, f.performance.velocity, f.performance.yaw_rate,
+                            f.performance.objective.startswith("turn") if f.performance.objective else None)
                  for f in gait_library.with_performance() if f.performance is not None)
 
 

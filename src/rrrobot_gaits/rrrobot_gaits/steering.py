@@ -41,6 +41,9 @@ ZERO_COMMAND = 1e-12
 """A command component at or below this (m/s, rad/s) is zero: the robot holds."""
 DECISION_LEAD = 0.5
 """Fraction of a cycle before its end at which steering decides whether the gait goes on."""
+SETTLE_WINDOW = 2.0
+"""Seconds the body must stay slow (``settle_tolerance``) to count as at rest: longer than the
+instants of a rocking swing's turning points, when it is slow but not at rest."""
 
 
 @dataclass(frozen=True)
@@ -57,12 +60,16 @@ class GaitMotion:
         Rest-equivalent velocity of B in ``base_link`` (x, y), m/s.
     yaw_rate:
         Net yaw rate, rad/s (counter-clockwise positive).
+    turning:
+        Whether the gait is for turning (its yaw is what it is for); None: decided by
+        :meth:`turns`' rule of thumb.
     """
 
     name: str
     period: float
     velocity: tuple[float, float]
     yaw_rate: float = 0.0
+    turning: bool | None = None
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.period) and self.period > 0.0):
@@ -90,8 +97,10 @@ class GaitMotion:
         return self.yaw_rate * self.period
 
     def turns(self, radius: float) -> bool:
-        """Whether this is a turning gait: its yaw sweeps a longer arc at the hull radius than
-        it translates."""
+        """Whether this is a turning gait: as ``turning`` says, else if its yaw sweeps a longer
+        arc at the hull radius than it translates."""
+        if self.turning is not None:
+            return self.turning and self.yaw_rate != 0.0
         return abs(self.yaw_rate) * radius > self.speed
 
 
@@ -104,6 +113,8 @@ class BodyPose:
     roll: float
     pitch: float
     yaw: float
+    angular_speed: float = 0.0
+    """|ω|, the body's angular speed, rad/s."""
 
 
 _DEFAULTS: dict[str, float] = {
@@ -166,9 +177,12 @@ class Steering:
         self.goal_done = False
         """The goal run is over: reached, or no gait gets closer (then ``goal_reached`` False)."""
         self.goal_reached = False
+        self.goal_unreachable = False
+        """At rest, no gait gets closer: the goal ends once the body has settled."""
         self._running: GaitMotion | None = None
         self._decided_cycles = 0
         self._reference: tuple[float, tuple[float, float]] | None = None
+        self._still_since: float | None = None
         self.reason = "idle"
         """What the last decision was and why, for logs and diagnostics."""
 
@@ -199,7 +213,7 @@ class Steering:
             raise GaitError(f"goal must be finite, got ({x}, {y})")
         self._goal = (float(x), float(y))
         self._velocity = None
-        self.goal_done = self.goal_reached = False
+        self.goal_done = self.goal_reached = self.goal_unreachable = False
 
     @property
     def goal(self) -> tuple[float, float] | None:
@@ -266,18 +280,30 @@ class Steering:
 
     def _end_goal(self, t: float, controller: GaitController, legs: tuple[float, float],
                   pose: BodyPose) -> None:
-        """No gait gets closer: legs back to their starting pose, then wait until the body has
-        come to rest there (the rest-equivalent position is then where B is)."""
+        """Within tolerance, or no gait gets closer: legs back to their starting pose, then wait
+        until the body has come to rest there and check again."""
         assert self._reference is not None
         home = self._reference[1]
         target = controller.reference(t).position if controller.gait is not None else legs
         if max(abs(a - b) for a, b in zip(target, home, strict=True)) > POSE_TOLERANCE:
             controller.hold_at(home, t, legs)
             return
-        x, y = self.rest_position(pose)
-        if math.hypot(pose.x - x, pose.y - y) <= self.settings.settle_tolerance:
-            error = self.goal_error(pose)
-            self.goal_reached = error is not None and error <= self.settings.goal_tolerance
+        if pose.angular_speed * self.settings.radius > self.settings.settle_tolerance:
+            self._still_since = None
+            return
+        if self._still_since is None:
+            self._still_since = t
+        if t - self._still_since < SETTLE_WINDOW:
+            return
+        # At rest: the pitch now is the reference of this pose (the legs sag under gravity
+        # with the PD, so the first instant of the run was not quite its rest), and the
+        # estimate is where B is. Out of tolerance, the next run starts from here.
+        self._reference = (pose.pitch, home)
+        self._still_since = None
+        error = self.goal_error(pose)
+        assert error is not None
+        if error <= self.settings.goal_tolerance or self.goal_unreachable:
+            self.goal_reached = error <= self.settings.goal_tolerance
             self.goal_done = True
             self.reason = (f"goal reached: {error:.2e} m off by the odometry" if self.goal_reached
                            else f"no gait gets closer than {error:.2e} m to the goal")
@@ -323,8 +349,11 @@ class Steering:
         if distance <= self.settings.goal_tolerance and lead == 0.0:
             # At rest; a run under way goes on while it gets closer (the final approach).
             return Decision(None, f"within {self.settings.goal_tolerance:g} m of the goal")
-        return self._translate_towards(_wrap(math.atan2(dy, dx) - pose.yaw), distance, lead,
-                                       "to the goal")
+        decision = self._translate_towards(_wrap(math.atan2(dy, dx) - pose.yaw), distance, lead,
+                                           "to the goal")
+        if lead == 0.0:
+            self.goal_unreachable = decision.motion is None
+        return decision
 
     def _translate_towards(self, bearing: float, distance: float, lead: float, why: str) -> Decision:
         """The translating gait for ``distance`` m (inf: a velocity command) along ``bearing``

@@ -55,9 +55,13 @@ class KinematicRobot:
         self.moving = running
 
     def pose(self, t: float) -> BodyPose:
-        dp = self.rock * math.exp(-(t - self.rock_time) / 3.0) * math.cos(2.0 * (t - self.rock_time))
+        u = t - self.rock_time
+        decay = self.rock * math.exp(-u / 3.0)
+        dp = decay * math.cos(2.0 * u)
+        rate = decay * (-2.0 * math.sin(2.0 * u) - math.cos(2.0 * u) / 3.0)
         c, s = math.cos(self.yaw), math.sin(self.yaw)
-        return BodyPose(self.x + RADIUS * dp * c, self.y + RADIUS * dp * s, 0.0, PITCH0 + dp, self.yaw)
+        return BodyPose(self.x + RADIUS * dp * c, self.y + RADIUS * dp * s, 0.0, PITCH0 + dp, self.yaw,
+                        abs(rate))
 
 
 def drive(steering: Steering, robot: KinematicRobot, until: float, start: float = 0.0,
@@ -97,8 +101,6 @@ def test_goal_in_four_directions_one_gait_each(goal: tuple[float, float], gait: 
     assert steering.goal_reached, steering.reason
     error = math.hypot(robot.x - goal[0], robot.y - goal[1])
     assert error <= 0.5 * FORWARD.step + 1e-12
-    pose = robot.pose(0.0)  # (the time only scales the rocking, which is over)
-    assert abs(robot.pose(1e9).x - robot.x) < 1e-12 and pose.yaw == 0.0
     assert robot.rock_time > 0.0  # it did rock, and was waited for
 
 

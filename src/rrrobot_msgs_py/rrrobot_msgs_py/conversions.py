@@ -48,9 +48,11 @@ def attitude_from_quaternion(q: Sequence[float]) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def planar_pose(odometry: OdometryMsg) -> tuple[float, float, float, float, float]:
-    """(x, y, roll, pitch, yaw) of an odometry message's pose, m and rad."""
-    return (odometry.position[0], odometry.position[1], *attitude_from_quaternion(odometry.orientation))
+def planar_pose(odometry: OdometryMsg) -> tuple[float, float, float, float, float, float]:
+    """(x, y, roll, pitch, yaw, |ω|) of an odometry message: its pose (m, rad) and angular speed
+    (rad/s)."""
+    return (odometry.position[0], odometry.position[1], *attitude_from_quaternion(odometry.orientation),
+            math.sqrt(sum(w * w for w in odometry.angular)))
 
 
 FloatOrArray = TypeVar("FloatOrArray", float, NDArray[np.float64])

@@ -245,8 +245,8 @@ GAIT_CONTROLLER = _table(
                   "points within this of the way to go", "rad", 0.0, math.pi),
     ParameterSpec("goal_tolerance", 2e-3, "A goal is reached when the rest-equivalent estimate is within "
                   "this of it", "m", 1e-6, 10.0),
-    ParameterSpec("settle_tolerance", 2e-4, "At the goal, the robot has come to rest once its estimate is "
-                  "within this of the rest-equivalent position", "m", 1e-7, 1.0),
+    ParameterSpec("settle_tolerance", 2e-4, "At the goal, the robot is at rest once its rocking has moved "
+                  "B slower than this (radius x angular speed) for 2 s", "m/s", 1e-7, 1.0),
     ROLLING_RADIUS,
 )
 
