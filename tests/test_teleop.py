@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from rrrobot_msgs_py import names
-from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
+from rrrobot_msgs_py.messages import JointStateMsg, StringMsg, TwistStampedMsg
 from rrrobot_msgs_py.ros import msg_type, topic_qos
 
 from .conftest import Client, Processes
@@ -53,6 +53,10 @@ def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, st
     client.node.create_subscription(msg_type(names.LEG_TARGETS), names.LEG_TARGETS,
                                     lambda raw: targets.append(JointStateMsg.decode(raw)),
                                     topic_qos(names.LEG_TARGETS), raw=True)
+    twists: list[TwistStampedMsg] = []
+    client.node.create_subscription(msg_type(names.CMD_VEL), names.CMD_VEL,
+                                    lambda raw: twists.append(TwistStampedMsg.decode(raw)),
+                                    topic_qos(names.CMD_VEL), raw=True)
     main_fd, child_fd = pty.openpty()
     teleop = subprocess.Popen([sys.executable, "-m", "rrrobot_bringup.cli", "teleop"], stdin=child_fd,
                               stdout=child_fd, stderr=child_fd, env=ros_env, close_fds=True)
@@ -68,7 +72,14 @@ def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, st
         os.write(main_fd, b"g")
         read_until(main_fd, "gait: teleop_square")
         client.spin_until(lambda: "teleop_square" in gaits)
-        os.write(main_fd, b"m")
+        os.write(main_fd, b"J")  # teleop_twist_keyboard's strafe left, repeated while in force
+        read_until(main_fd, "cmd_vel: linear (+0.00, +0.50)")
+        client.spin_until(lambda: len(twists) >= 3)
+        assert {t.twist.linear for t in twists} == {(0.0, 0.5, 0.0)}
+        os.write(main_fd, b"k")
+        read_until(main_fd, "cmd_vel: linear (+0.00, +0.00)")
+        client.spin_until(lambda: twists[-1].twist.linear == (0.0, 0.0, 0.0))
+        os.write(main_fd, b"p")
         read_until(main_fd, "gait: manual")
         os.write(main_fd, b"q")
         read_until(main_fd, "leg targets:")

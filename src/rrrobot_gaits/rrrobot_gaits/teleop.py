@@ -1,9 +1,12 @@
 """``teleop_keyboard``: drive RRRobot from a terminal, as the paper's authors drove the prototype.
 
-Keys select gaits (published on the latched ``gait`` topic) -- built-in ones, and the gait
-library's (docs/gait-files.md: RRROBOT_GAIT_PATH and the installed library) in turn -- nudge the legs in ``manual``
-mode (``leg_targets``), and scale Gait 3's amplitude and frequency (parameters of the gait
-controller). On exit the robot is left holding its pose.
+Keys drive ``cmd_vel`` as teleop_twist_keyboard's do (i j l , u o m . and, holonomic, the
+shifted ones; k stops), repeated while in force so the gait controller's ``cmd_vel_timeout``
+does not stop it; the steering turns them into library gaits. Other keys select gaits
+(published on the latched ``gait`` topic) -- built-in ones, and the gait library's
+(docs/gait-files.md: RRROBOT_GAIT_PATH and the installed library) in turn -- nudge the legs in
+``manual`` mode (``leg_targets``), and scale Gait 3's amplitude and frequency (parameters of
+the gait controller). On exit the robot is left holding its pose.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import os
 import select
 import sys
 import termios
+import time
 import tty
 from typing import TextIO
 
@@ -25,7 +29,7 @@ from rrrobot_gaits.gaits import GaitError
 from rrrobot_gaits.library import GaitLibrary
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.conversions import legs_of
-from rrrobot_msgs_py.messages import JointStateMsg, StringMsg
+from rrrobot_msgs_py.messages import JointStateMsg, StringMsg, TwistMsg, TwistStampedMsg
 from rrrobot_msgs_py.parameters import GAIT_CONTROLLER
 from rrrobot_msgs_py.ros import (
     ParameterBinder,
@@ -39,7 +43,20 @@ from rrrobot_msgs_py.ros import (
 )
 
 GAIT_KEYS = {"1": "yaw_bracket", "2": "gait1", "3": "gait1_prime", "4": "gait2", "5": "gait2_prime",
-             "6": "gait3", "7": "translate", "h": "hold", " ": "hold", "m": "manual"}
+             "6": "gait3", "7": "translate", "h": "hold", " ": "hold", "p": "manual"}
+TWIST_KEYS = {
+    # teleop_twist_keyboard's bindings: (linear x, linear y, angular z) in units of the speeds.
+    "i": (1, 0, 0), "o": (1, 0, -1), "j": (0, 0, 1), "l": (0, 0, -1), "u": (1, 0, 1),
+    ",": (-1, 0, 0), ".": (-1, 0, 1), "m": (-1, 0, -1), "k": (0, 0, 0),
+    "I": (1, 0, 0), "O": (1, -1, 0), "J": (0, 1, 0), "L": (0, -1, 0), "U": (1, 1, 0),
+    "<": (-1, 0, 0), ">": (-1, -1, 0), "M": (-1, 1, 0), "K": (0, 0, 0),
+}
+LINEAR_SPEED = 0.5
+"""m/s, teleop_twist_keyboard's default; the steering takes the direction, the gait the speed."""
+ANGULAR_SPEED = 1.0
+"""rad/s, teleop_twist_keyboard's default."""
+CMD_VEL_REPEAT = 0.1
+"""Seconds between repeats of the command in force (well inside ``cmd_vel_timeout``)."""
 LEG_KEYS = {"q": (0, +1), "a": (0, -1), "w": (1, +1), "s": (1, -1)}
 LEG_STEP = 0.1
 SCALE = 1.25
@@ -47,19 +64,30 @@ SHUTDOWN_ACK_TIMEOUT = 1.0
 """Seconds teleop waits on its way out for the gait controller to acknowledge the hold."""
 
 HELP = f"""RRRobot teleop -- keys:
+  cmd_vel (as teleop_twist_keyboard):   u i o    holonomic:  U I O
+                                        j k l                J K L
+                                        m , .                M < >     k / K: stop
   1 yaw_bracket  2 gait1  3 gait1_prime  4 gait2  5 gait2_prime  6 gait3  7 translate
   g / G: the next / previous gait of the gait library (rrrobot gaits list)
-  h or space: hold the legs where they are      m: manual leg targets
+  h or space: stop cmd_vel and hold the legs where they are      p: manual leg targets
   manual:  q / a  leg 1 up / down,  w / s  leg 2 up / down  ({LEG_STEP} rad a press)
   gait3:   + / -  amplitude x / / {SCALE},   ] / [  frequency x / / {SCALE}
   ?: this help      x or Ctrl-C: quit (the robot is left holding)"""
+TELEOP_PARAMETERS = {"enable_stamped_cmd_vel": GAIT_CONTROLLER["enable_stamped_cmd_vel"]}
+"""Teleop publishes cmd_vel as the gait controller reads it (the same parameter name)."""
 
 
 class TeleopNode(Node):
     def __init__(self, out: TextIO) -> None:
         super().__init__("teleop_keyboard")
-        ParameterBinder(self, {}, lambda changes: None)  # no parameters of its own; use_sim_time
+        binder = ParameterBinder(self, TELEOP_PARAMETERS, lambda changes: None)
         self.out = out
+        self._stamped = bool(binder.values["enable_stamped_cmd_vel"])
+        self._cmd_vel_pub = RawPublisher(
+            self, names.CMD_VEL, type_name=None if self._stamped else names.CMD_VEL_UNSTAMPED_TYPE)
+        self.twist: tuple[float, float, float] | None = None
+        """The cmd_vel in force (repeated), None when teleop is not driving it."""
+        self._sent = -math.inf
         self._gait_pub = RawPublisher(self, names.GAIT)
         self._targets_pub = RawPublisher(self, names.LEG_TARGETS)
         self.create_subscription(msg_type(names.JOINT_STATES), names.JOINT_STATES, self._on_state,
@@ -86,7 +114,38 @@ class TeleopNode(Node):
         self.out.write(text.replace("\n", "\r\n") + "\r\n")
         self.out.flush()
 
+    def drive(self, key: str) -> None:
+        """Put the twist of a teleop_twist_keyboard key in force (k: stop)."""
+        x, y, z = TWIST_KEYS[key]
+        self.twist = (x * LINEAR_SPEED, y * LINEAR_SPEED, z * ANGULAR_SPEED)
+        self.send_twist(time.monotonic())
+        self.say(f"cmd_vel: linear ({self.twist[0]:+.2f}, {self.twist[1]:+.2f}) m/s, "
+                 f"angular {self.twist[2]:+.2f} rad/s")
+
+    def send_twist(self, now: float) -> None:
+        """Publish the twist in force (stamped with the node's sim time, or as a plain Twist)."""
+        if self.twist is None:
+            return
+        twist = TwistMsg((self.twist[0], self.twist[1], 0.0), (0.0, 0.0, self.twist[2]))
+        stamp = self.get_clock().now().nanoseconds
+        self._cmd_vel_pub.publish(TwistStampedMsg(stamp, names.BASE_FRAME, twist).encode()
+                                  if self._stamped else twist.encode())
+        self._sent = now
+
+    def repeat_twist(self, now: float) -> None:
+        """Repeat a moving twist every CMD_VEL_REPEAT seconds (a zero one was sent once)."""
+        if self.twist is not None and any(self.twist) and now - self._sent >= CMD_VEL_REPEAT:
+            self.send_twist(now)
+
+    def stop_driving(self) -> None:
+        """A zero cmd_vel, once: the steering holds and leaves the gait selection alone."""
+        if self.twist is not None:
+            self.twist = (0.0, 0.0, 0.0)
+            self.send_twist(time.monotonic())
+            self.twist = None
+
     def select_gait(self, name: str) -> None:
+        self.stop_driving()
         self.gait = name
         self._gait_pub.publish(StringMsg(name).encode())
         if name == "manual":
@@ -95,7 +154,7 @@ class TeleopNode(Node):
 
     def nudge(self, leg: int, sign: int) -> None:
         if self.gait != "manual" or self.targets is None:
-            self.say("leg keys work in manual mode: press m first")
+            self.say("leg keys work in manual mode: press p first")
             return
         self.targets[leg] += sign * LEG_STEP
         self._targets_pub.publish(JointStateMsg(0, names.LEG_JOINTS,
@@ -116,7 +175,9 @@ class TeleopNode(Node):
         """Act on one key; False to quit."""
         if key in ("x", "\x03", "\x04"):
             return False
-        if key in GAIT_KEYS:
+        if key in TWIST_KEYS:
+            self.drive(key)
+        elif key in GAIT_KEYS:
             self.select_gait(GAIT_KEYS[key])
         elif key in "gG":
             if not self.library:
@@ -139,6 +200,7 @@ class TeleopNode(Node):
 
     def on_shutdown(self) -> None:
         """Leave the robot holding, once the gait controller has acknowledged it (bounded)."""
+        self.stop_driving()
         self._gait_pub.publish(StringMsg("hold").encode())
         if self._gait_pub.wait_for_acknowledgement(SHUTDOWN_ACK_TIMEOUT):
             self.say("left the robot holding; bye")
@@ -151,7 +213,7 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     if wants_help(sys.argv[1:] if args is None else args):
-        print(f"{node_help(sys.modules[__name__], {})}\n\n{HELP}")
+        print(f"{node_help(sys.modules[__name__], TELEOP_PARAMETERS)}\n\n{HELP}")
         return 0
     if not sys.stdin.isatty():
         print("teleop_keyboard needs a terminal (stdin is not a tty)", file=sys.stderr)
@@ -169,6 +231,7 @@ def main(args: list[str] | None = None) -> int:
         node.say(HELP)
         while not stop.requested and rclpy.ok():
             executor.spin_once(timeout_sec=0.02)
+            node.repeat_twist(time.monotonic())
             readable, _, _ = select.select([fd], [], [], 0.02)
             if readable and not node.on_key(os.read(fd, 1).decode(errors="replace")):
                 break

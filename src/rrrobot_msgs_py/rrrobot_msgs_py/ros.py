@@ -76,14 +76,16 @@ class RawPublisher:
     """
 
     def __init__(self, node: Node, topic: str, *, may_block: bool = False,
-                 diagnostics: Diagnostics | None = None) -> None:
+                 diagnostics: Diagnostics | None = None, type_name: str | None = None) -> None:
+        """``type_name`` overrides the topic's type in the contract (``cmd_vel`` as a Twist)."""
         self._node = node
         self._topic = topic
         self._diagnostics = diagnostics
         self._retry = may_block
         self.matched = 0
         self._publisher = node.create_publisher(
-            msg_type(topic), topic, qos_profile(publisher_spec(topic, may_block=may_block)),
+            message_class(type_name) if type_name else msg_type(topic), topic,
+            qos_profile(publisher_spec(topic, may_block=may_block)),
             event_callbacks=PublisherEventCallbacks(matched=self._on_matched))
         self.failures = 0
         self.blocked = 0
