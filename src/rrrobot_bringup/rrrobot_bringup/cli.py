@@ -183,7 +183,8 @@ def cmd_launch(args: argparse.Namespace) -> int:
     bar = ProgressBar("launch", enabled=not args.quiet and args.duration is not None)
     mode = "realtime" if args.realtime else "lockstep"
     print(f"rrrobot launch: {config.gait['gait']} on {config.simulator['model']}, {mode}"
-          + (f", {args.duration:g} s of sim time" if args.duration else ", Ctrl-C to stop"), flush=True)
+          + (f", {args.duration:g} s of sim time" if args.duration
+             else ", until the goal ends (or Ctrl-C)" if args.goal else ", Ctrl-C to stop"), flush=True)
     log_dir = Path(args.log_dir) if args.log_dir else None
     if args.view is not None:
         if not 1 <= args.view <= 65535:

@@ -118,6 +118,9 @@ class Collected:
     stride: int = 1
     peak_friction_ratio: float = float("nan")
     limit: int = SAMPLE_LIMIT
+    goal_outcome: str | None = None
+    goal_end_ns: int | None = None
+    """When the gait controller said its goal ended (a run to a goal stops there)."""
 
     def keeps(self, stamp_ns: int) -> bool:
         """Whether samples at ``stamp_ns`` are kept at the current decimation."""
@@ -153,7 +156,7 @@ class Collected:
             odom=_forward_fill(column(self.odom, 2)), wall_seconds=wall,
             pitch=state[:, 6] if rolling else None,
             position=_forward_fill(column(self.truth, 2)) if rolling else None,
-            peak_friction_ratio=self.peak_friction_ratio)
+            peak_friction_ratio=self.peak_friction_ratio, goal_outcome=self.goal_outcome)
 
 
 def _forward_fill(values: np.ndarray) -> np.ndarray:
@@ -243,11 +246,15 @@ class Monitor:
         self.data.add(self.data.torques, msg.stamp_ns, legs_of(msg, "effort"))
 
     def _on_diagnostics(self, raw: bytes) -> None:
-        for status in DiagnosticArrayMsg.decode(raw).status:
+        diagnostics = DiagnosticArrayMsg.decode(raw)
+        for status in diagnostics.status:
             if status.name.endswith("simulator: realtime loop"):
                 self.data.loop = dict(status.values)
             elif status.name.endswith("simulator: contact"):
                 self.data.peak_friction_ratio = float(dict(status.values)["peak_friction_ratio"])
+            elif status.name.endswith("gait_controller: goal"):
+                self.data.goal_outcome = status.message
+                self.data.goal_end_ns = diagnostics.stamp_ns
             elif status.level >= DiagnosticStatusMsg.WARN:
                 self.data.warnings[status.name] = status.message
 
@@ -343,6 +350,8 @@ def launch(
                     last_flush = time.monotonic()
                 if progress is not None and duration:
                     progress(monitor.data.latest_ns / NANOSECONDS, duration)
+                if end_ns is None and monitor.data.goal_end_ns is not None:
+                    end_ns = monitor.data.goal_end_ns  # a run to a goal ends with it
                 if end_ns is not None and monitor.data.latest_ns >= end_ns:
                     # Stop time, then let the last answers and statistics arrive.
                     set_paused(monitor.node, executor, namespace, True, stop)

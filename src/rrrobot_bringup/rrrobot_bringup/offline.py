@@ -297,7 +297,7 @@ class _Outputs:
         t_ns, est, rates = self._estimate
         msg = estimator_configure.message(t_ns, est, rates, self.odom_params["odom_frame"],
                                           self.odom_params["base_frame"])
-        return BodyPose(*conversions.planar_pose(msg))
+        return BodyPose(*conversions.planar_pose(msg), time=t_ns / NANOSECONDS)
 
     def result(self, wall: float, stopped: str | None, peak_friction_ratio: float,
                friction_warnings: int) -> RunResult:

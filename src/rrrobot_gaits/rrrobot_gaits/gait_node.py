@@ -178,7 +178,8 @@ class GaitControllerNode(Node):
 
     def _on_odom(self, data: bytes) -> None:
         try:
-            self._pose = BodyPose(*conversions.planar_pose(OdometryMsg.decode(data)))
+            odometry = OdometryMsg.decode(data)
+            self._pose = BodyPose(*conversions.planar_pose(odometry), time=odometry.stamp_ns / NANOSECONDS)
         except CdrError as exc:
             self._reject("rejected odom", str(exc))
 

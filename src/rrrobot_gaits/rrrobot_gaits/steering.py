@@ -115,6 +115,8 @@ class BodyPose:
     yaw: float
     angular_speed: float = 0.0
     """|ω|, the body's angular speed, rad/s."""
+    time: float | None = None
+    """When the estimate holds, s (None: now)."""
 
 
 _DEFAULTS: dict[str, float] = {
@@ -183,6 +185,7 @@ class Steering:
         self._decided_cycles = 0
         self._reference: tuple[float, tuple[float, float]] | None = None
         self._still_since: float | None = None
+        self._rest_since: float | None = None
         self.reason = "idle"
         """What the last decision was and why, for logs and diagnostics."""
 
@@ -265,7 +268,13 @@ class Steering:
                     controller.extend(cycles + 1, t)
             return None
         if gait is not None and controller.gait_time(t) < 0.0:
+            self._rest_since = None
             return None  # the legs are still on their way to a pose
+        if self._rest_since is None:
+            self._rest_since = t
+        if self._goal is not None and pose is not None and pose.time is not None \
+                and pose.time < self._rest_since:
+            return None  # an estimate from before the legs came to rest (the odometry lags)
         decision = self.decide(t, pose, 0.0)
         self.reason = decision.reason
         if decision.motion is None:
@@ -274,6 +283,7 @@ class Steering:
                 self._end_goal(t, controller, legs, pose)
             return None
         controller.select(decision.motion.name, t, legs, cycles=1)
+        self._rest_since = None
         self._running = decision.motion
         self._decided_cycles = 0
         return decision.motion.name

@@ -11,11 +11,17 @@ from __future__ import annotations
 
 import math
 
+from dataclasses import replace
+from pathlib import Path
+
 import pytest
 
+from rrrobot_gaits import configure
 from rrrobot_gaits.controller import GaitController
 from rrrobot_gaits.gaits import GaitError
+from rrrobot_gaits.library import GaitFile, GaitLibrary, Performance, dump_gait_file, export_gait_file
 from rrrobot_gaits.steering import BodyPose, GaitMotion, Steering, SteeringSettings
+from rrrobot_msgs_py.parameters import GAIT_CONTROLLER, defaults
 
 STEP = 0.005
 RADIUS = 0.2
@@ -210,6 +216,23 @@ def test_bad_input_is_refused() -> None:
         steering.command_velocity(0.0, (math.inf, 0.0), 0.0)
     with pytest.raises(GaitError, match="moves"):
         Steering((GaitMotion("gait1", 4.0, (0.0, 0.0)),))
+
+
+def test_steering_comes_from_the_library_s_measured_gaits(tmp_path: Path) -> None:
+    """Only gaits with performance metadata steer; none: no steering (the node refuses cmd_vel
+    and goals, saying why); a turning objective makes a turning gait whatever its drift."""
+    values = {**defaults(GAIT_CONTROLLER), "goal": [0.1, 0.0]}
+    assert configure.steering(values, GaitLibrary([tmp_path])) is None
+    gait = export_gait_file("gait1").gait
+    for name, velocity, objective in (("walk", (1e-4, 0.0), "translate 1 0"),
+                                      ("spin", (1e-3, 0.0), "turn 1"), ("plain", None, "")):
+        performance = None if velocity is None else Performance(velocity, 0.01, objective=objective)
+        (tmp_path / f"{name}.yaml").write_text(dump_gait_file(GaitFile(name, replace(gait, name=name), "",
+                                                                       performance)))
+    steering = configure.steering(values, GaitLibrary([tmp_path]))
+    assert steering is not None and steering.goal == (0.1, 0.0)
+    assert [m.name for m in steering.translators] == ["walk"]
+    assert [m.name for m in steering.turners] == ["spin"]
 
 
 def test_extension_leaves_the_reference_unchanged() -> None:

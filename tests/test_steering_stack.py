@@ -1,0 +1,65 @@
+"""Steering over DDS: cmd_vel and goal_pose reach the gait controller's steering, as any Twist
+publisher and RViz's goal tool send them (the policy itself is tested in rrrobot_gaits)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from rrrobot_msgs_py import names
+from rrrobot_msgs_py.messages import (
+    DiagnosticArrayMsg,
+    DiagnosticStatusMsg,
+    PoseStampedMsg,
+    TwistMsg,
+    TwistStampedMsg,
+)
+
+from .conftest import Client, Processes
+from .test_interface_faults import _get
+from .test_ros_stack import GAIT, ODOM, SIM, publisher, subscribe
+
+pytestmark = pytest.mark.ros
+
+FORWARD_GAIT = """format: 1
+name: test_forward
+period: 2
+keyframes: [[0, 0, 0], [1, 0.5, 0.5]]
+performance: {velocity: [0.0002, 0.0], yaw_rate: 0.0, objective: translate 1 0}
+"""
+
+
+def test_cmd_vel_and_goal_pose_drive_the_steering(processes: Processes, client: Client,
+                                                  ros_env: dict[str, str], tmp_path: Path) -> None:
+    """A TwistStamped forward starts the library's forward gait (the `gait` parameter says so);
+    a goal in another frame is refused with the reason; a goal where the robot already is ends
+    at once, reached, on /diagnostics."""
+    library = tmp_path / "gaits"
+    library.mkdir()
+    (library / "test_forward.yaml").write_text(FORWARD_GAIT)
+    ros_env["RRROBOT_GAIT_PATH"] = str(library)
+    statuses: list[DiagnosticStatusMsg] = []
+    subscribe(client, names.DIAGNOSTICS, lambda raw: DiagnosticArrayMsg.decode(raw).status, statuses)
+    processes.start("sim", SIM)
+    processes.start("odom", ODOM)
+    processes.start("gait", GAIT, "-p", "gait:=hold")
+    cmd_vel, goal = publisher(client, names.CMD_VEL), publisher(client, names.GOAL_POSE)
+    client.spin_until(lambda: cmd_vel.get_subscription_count() >= 1 and goal.get_subscription_count() >= 1)
+    forward = TwistStampedMsg(0, names.BASE_FRAME, TwistMsg((0.5, 0.0, 0.0), (0.0, 0.0, 0.0)))
+
+    def driven() -> bool:
+        cmd_vel.publish(forward.encode())  # stamp 0: aged from its arrival
+        client.spin_for(0.05)
+        return _get(client, "gait_controller", "gait") == ["test_forward"]
+
+    client.spin_until(driven)
+
+    def said(predicate) -> bool:  # type: ignore[no-untyped-def]
+        return any(predicate(s) for batch in statuses for s in batch)
+
+    goal.publish(PoseStampedMsg(0, "map", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)).encode())
+    client.spin_until(lambda: said(lambda s: s.name.endswith("rejected goal_pose") and "map" in s.message))
+    goal.publish(PoseStampedMsg(0, names.ODOM_FRAME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)).encode())
+    client.spin_until(lambda: said(lambda s: s.name.endswith(": goal") and s.level == DiagnosticStatusMsg.OK
+                                   and s.message.startswith("goal reached")), timeout=60.0)
