@@ -10,7 +10,6 @@ controller); their motions are made up, so that the policy is tested, not the ph
 from __future__ import annotations
 
 import math
-
 from dataclasses import replace
 from pathlib import Path
 
