@@ -216,7 +216,11 @@ class GaitControllerNode(Node):
         if goal.frame_id not in ("", odom_frame):
             self._reject("rejected goal_pose", f"goal_pose must be in {odom_frame!r}, got {goal.frame_id!r}")
             return
-        self._set_goal(goal.position[0], goal.position[1])
+        # Through the parameter, which always names the goal in force (its callback sets it).
+        result = self.set_parameters([Parameter("goal", Parameter.Type.DOUBLE_ARRAY,
+                                                [goal.position[0], goal.position[1]])])[0]
+        if not result.successful:
+            self._reject("rejected goal_pose", result.reason)
 
     def _set_goal(self, x: float, y: float) -> None:
         if self.steering is None:
@@ -275,8 +279,11 @@ class GaitControllerNode(Node):
             self.controller.request(merged["gait"], t, pose)  # GaitError refuses the change
         if self.steering is not None and configure.STEERING_PARAMETERS & changes.keys():
             self.steering.settings = configure.steering_settings(merged)
-        if "goal" in changes and merged["goal"]:
-            self._set_goal(merged["goal"][0], merged["goal"][1])
+        if "goal" in changes:
+            if merged["goal"]:
+                self._set_goal(merged["goal"][0], merged["goal"][1])
+            elif self.steering is not None:
+                self.steering.cancel()
 
     def on_shutdown(self) -> None:
         """Leave the motors unpowered: a zero command answering the last state, and wait

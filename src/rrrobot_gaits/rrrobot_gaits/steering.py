@@ -218,6 +218,11 @@ class Steering:
         self._velocity = None
         self.goal_done = self.goal_reached = self.goal_unreachable = False
 
+    def cancel(self) -> None:
+        """Follow nothing: the running gait winds down at the end of its cycle and holds."""
+        self._goal = None
+        self._velocity = None
+
     @property
     def goal(self) -> tuple[float, float] | None:
         return self._goal

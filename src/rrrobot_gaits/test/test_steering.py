@@ -180,6 +180,17 @@ def test_velocity_runs_extend_while_commanded_and_stop_when_stale() -> None:
     assert not steering.active and "stale" in steering.reason
 
 
+def test_cancel_ends_a_goal_and_a_command() -> None:
+    steering = Steering(FOUR_WAYS, settings())
+    steering.set_goal(0.1, 0.0)
+    assert steering.active
+    steering.cancel()
+    assert not steering.active and steering.goal is None
+    steering.command_velocity(0.0, (0.1, 0.0), 0.0)
+    steering.cancel()
+    assert not steering.active
+
+
 def test_turn_command_and_zero_command() -> None:
     """Mostly angular (relative to the fastest gaits: 0.2 mm/s, 0.05 rad/s): the turning gait
     of that sign; both saturated: translation wins the tie; none turns right: hold, and say

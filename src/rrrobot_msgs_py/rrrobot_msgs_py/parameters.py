@@ -234,8 +234,8 @@ GAIT_CONTROLLER = _table(
                   "diff_drive_controller reads it); false: geometry_msgs/Twist (Nav2's parameter)",
                   read_only=True),
     ParameterSpec("goal", [], "Drive to this point [x, y] in odom with the odometry in the loop, then "
-                  "hold (empty: no goal; goal_pose sets one at run time)", "m", -1000.0, 1000.0,
-                  length=2),
+                  "hold (empty: none, and emptying it cancels one; goal_pose sets it)", "m",
+                  -1000.0, 1000.0, length=2),
     ParameterSpec("cmd_vel_timeout", 0.5, "A cmd_vel older than this (by its stamp, or its arrival if "
                   "unstamped) counts as zero: the gait winds down and the legs hold", "s", 1e-3, 600.0),
     ParameterSpec("heading_hysteresis", math.radians(10.0), "A translating gait in use is kept while its "
