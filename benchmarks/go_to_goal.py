@@ -38,6 +38,9 @@ def main() -> int:
     library = gait_configure.library(RunConfig.from_cli(base, []).gait)
     motions = gait_configure.motions(library)
     print(f"library gaits with a measured motion: {', '.join(m.name for m in motions) or 'none'}")
+    if not motions:
+        print("nothing to steer with: the library has no gait with performance metadata")
+        return 1
     failures = 0
     print(f"{'goal':<9} {'sim time s':>10} {'anchor s':>9} {'wall s':>7} {'error mm':>9}  outcome")
     for label, (ux, uy) in DIRECTIONS.items():
