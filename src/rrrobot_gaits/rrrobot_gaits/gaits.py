@@ -121,6 +121,19 @@ def ramp_envelope(t: float, ramp_time: float, ramp_down_at: float | None) -> tup
             (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r))
 
 
+def ramp_envelopes(t: NDArray[np.float64], ramp_time: float, ramp_down_at: float | None
+                   ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`ramp_envelope` at each of ``t``, by the same formulas."""
+    r = ramp_time
+    up, d_up, dd_up = _quintic_ramps(t / r)
+    if ramp_down_at is None:
+        return up, d_up / r, dd_up / (r * r)
+    q, dq, ddq = _quintic_ramps((t - ramp_down_at) / r)
+    down, d_down, dd_down = 1.0 - q, -dq, -ddq
+    return (up * down, (d_up * down + up * d_down) / r,
+            (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r))
+
+
 def _quintic_ramps(u: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64],
                                                       NDArray[np.float64]]:
     """:func:`quintic_ramp` at each of ``u``, by the same formulas."""
@@ -296,16 +309,7 @@ class SinusoidGait(Gait):
     def references(self, times: NDArray[np.float64]) -> References:
         """:meth:`reference` at each time, by the same formulas on arrays."""
         t = np.asarray(times, dtype=np.float64)
-        r = self.ramp_time
-        up, d_up, dd_up = _quintic_ramps(t / r)
-        if not self.cycles:
-            e, de, dde = up, d_up / r, dd_up / (r * r)
-        else:
-            q, dq, ddq = _quintic_ramps((t - self.cycles * self.period) / r)
-            down, d_down, dd_down = 1.0 - q, -dq, -ddq
-            e = up * down
-            de = (d_up * down + up * d_down) / r
-            dde = (dd_up * down + 2.0 * d_up * d_down + up * dd_down) / (r * r)
+        e, de, dde = ramp_envelopes(t, self.ramp_time, self.cycles * self.period if self.cycles else None)
         a, w = self.amplitude, self.frequency
         rows = np.empty((len(t), 6))
         for leg, (beta, gamma) in enumerate(zip(self.phase, self.offset, strict=True)):

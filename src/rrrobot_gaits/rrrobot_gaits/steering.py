@@ -300,7 +300,8 @@ class Steering:
         assert self._reference is not None
         home = self._reference[1]
         target = controller.reference(t).position if controller.gait is not None else legs
-        if max(abs(a - b) for a, b in zip(target, home, strict=True)) > POSE_TOLERANCE:
+        # Whole turns apart is the same pose (a winding gait leaves the legs turns away).
+        if max(abs(_wrap(a - b)) for a, b in zip(target, home, strict=True)) > POSE_TOLERANCE:
             controller.hold_at(home, t, legs)
             return
         if pose.angular_speed * self.settings.radius > self.settings.settle_tolerance:
