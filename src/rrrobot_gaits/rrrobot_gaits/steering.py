@@ -18,12 +18,18 @@ from rest.
   cycles) that brings the rest-equivalent position — where the robot comes to rest once its
   rocking dies out — closest to the goal, one gait at a time, so the final approach is never
   more than half a cycle's step off along the gait's direction. Within ``goal_tolerance`` it
-  moves the legs back to the pose they started in and waits until the body has settled to
-  within ``settle_tolerance`` of its rest position: then the goal is reached.
+  moves the legs back to the pose they started in and waits until the body has settled (its
+  rocking moves B slower than ``settle_tolerance`` for ``SETTLE_WINDOW``); the settled
+  estimate then decides: reached, or on again from there. No gait getting closer ends it too,
+  not reached.
 
 The rest-equivalent position strips the reversible rocking from the estimate (roll back to the
-reference attitude); its reference pitch is the estimate's at the first update, taken with the
-legs in the pose they end in, since a run starts at rest (docs/interface.md).
+reference attitude); its reference pitch is the estimate's at the first update, with the legs
+in the pose a goal ends in, since a run starts at rest (docs/interface.md), and again each time
+the body has settled there (the legs sag a little under gravity with the PD, so the first
+instant is not quite the rest). Where B comes to rest depends much on the legs' pose (legs at
+(0, 0) and at (pi/2, pi/2) rest 0.87 rad of pitch apart: R·Δpitch = 17 cm), so a goal is a
+position of B with the legs home.
 """
 
 from __future__ import annotations
@@ -137,6 +143,11 @@ class SteeringSettings:
     settle_tolerance: float = _DEFAULTS["settle_tolerance"]
     radius: float = _DEFAULTS["radius"]
 
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not (math.isfinite(value) and value >= 0.0):
+                raise GaitError(f"steering setting {name} must be finite and >= 0, got {value}")
+
 
 @dataclass(frozen=True)
 class _Velocity:
@@ -217,6 +228,7 @@ class Steering:
         self._goal = (float(x), float(y))
         self._velocity = None
         self.goal_done = self.goal_reached = self.goal_unreachable = False
+        self._still_since = None
 
     def cancel(self) -> None:
         """Follow nothing: the running gait winds down at the end of its cycle and holds."""
