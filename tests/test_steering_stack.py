@@ -15,6 +15,8 @@ from rrrobot_msgs_py.messages import (
     TwistMsg,
     TwistStampedMsg,
 )
+from rrrobot_msgs_py.qos import TOPIC_QOS
+from rrrobot_msgs_py.ros import message_class, qos_profile
 
 from .conftest import Client, Processes
 from .test_interface_faults import _get
@@ -30,11 +32,14 @@ performance: {velocity: [0.0002, 0.0], yaw_rate: 0.0, objective: translate 1 0}
 """
 
 
+@pytest.mark.parametrize("stamped", [True, False], ids=["TwistStamped", "Twist"])
 def test_cmd_vel_and_goal_pose_drive_the_steering(processes: Processes, client: Client,
-                                                  ros_env: dict[str, str], tmp_path: Path) -> None:
-    """A TwistStamped forward starts the library's forward gait (the `gait` parameter says so);
-    a goal in another frame is refused with the reason; a goal where the robot already is ends
-    at once, reached, on /diagnostics."""
+                                                  ros_env: dict[str, str], tmp_path: Path,
+                                                  stamped: bool) -> None:
+    """A forward TwistStamped (a Twist with enable_stamped_cmd_vel false, as Nav2 sends it)
+    starts the library's forward gait (the `gait` parameter says so); a goal in another frame
+    is refused with the reason; a goal where the robot already is ends at once, reached, on
+    /diagnostics."""
     library = tmp_path / "gaits"
     library.mkdir()
     (library / "test_forward.yaml").write_text(FORWARD_GAIT)
@@ -43,13 +48,20 @@ def test_cmd_vel_and_goal_pose_drive_the_steering(processes: Processes, client: 
     subscribe(client, names.DIAGNOSTICS, lambda raw: DiagnosticArrayMsg.decode(raw).status, statuses)
     processes.start("sim", SIM)
     processes.start("odom", ODOM)
-    processes.start("gait", GAIT, "-p", "gait:=hold")
-    cmd_vel, goal = publisher(client, names.CMD_VEL), publisher(client, names.GOAL_POSE)
+    processes.start("gait", GAIT, "-p", "gait:=hold", "-p", f"enable_stamped_cmd_vel:={str(stamped).lower()}")
+    goal = publisher(client, names.GOAL_POSE)
+    twist = TwistMsg((0.5, 0.0, 0.0), (0.0, 0.0, 0.0))
+    if stamped:
+        cmd_vel = publisher(client, names.CMD_VEL)
+        forward = TwistStampedMsg(0, names.BASE_FRAME, twist).encode()  # stamp 0: aged from arrival
+    else:
+        cmd_vel = client.node.create_publisher(message_class(names.CMD_VEL_UNSTAMPED_TYPE), names.CMD_VEL,
+                                               qos_profile(TOPIC_QOS[names.CMD_VEL]))
+        forward = twist.encode()
     client.spin_until(lambda: cmd_vel.get_subscription_count() >= 1 and goal.get_subscription_count() >= 1)
-    forward = TwistStampedMsg(0, names.BASE_FRAME, TwistMsg((0.5, 0.0, 0.0), (0.0, 0.0, 0.0)))
 
     def driven() -> bool:
-        cmd_vel.publish(forward.encode())  # stamp 0: aged from its arrival
+        cmd_vel.publish(forward)
         client.spin_for(0.05)
         return _get(client, "gait_controller", "gait") == ["test_forward"]
 
