@@ -422,8 +422,13 @@ class Steering:
             if turn.motion is not None:
                 step = abs(turn.motion.turn_step)
                 still = abs(turn_off) - lead * step
-                # Once turning, turn until the gait points within half a cycle's turn.
-                if still > 0.5 * step if turning else abs(turn_off) > s.turn_threshold:
+                if turning:  # once turning, turn until the gait points within half a turn's step
+                    wanted = still > 0.5 * step
+                elif to_goal:  # not away from a gait still getting closer, only for a new choice
+                    wanted = best is None or (best is not current and abs(turn_off) > s.turn_threshold)
+                else:
+                    wanted = abs(turn_off) > s.turn_threshold
+                if wanted:
                     return turn
         if best is None:
             return Decision(None, f"no gait gets closer {why}")

@@ -121,6 +121,19 @@ def test_oblique_goal_takes_two_legs() -> None:
     assert math.hypot(robot.x - goal[0], robot.y - goal[1]) <= steering.settings.goal_tolerance
 
 
+def test_a_run_still_getting_closer_is_not_turned_away_from() -> None:
+    """Near the end of a forward leg the goal is more than turn_threshold off (1.5 mm aside,
+    1 mm ahead) but forward still gets closer: no turn, forward to within half a step, then
+    within tolerance (a regression: the turn used to cut the run short)."""
+    motions = (FORWARD, LEFT, RIGHT, TURN_LEFT)
+    steering = Steering(motions, settings())
+    robot = KinematicRobot(motions)
+    steering.set_goal(0.0502, 0.0015)  # a decision falls 1.0 mm short: 56 deg off
+    _, started = drive(steering, robot, 3000.0)
+    assert steering.goal_reached and started == ["gait1"]
+    assert abs(robot.x - 0.0502) <= 0.5 * FORWARD.step + 1e-12
+
+
 def test_goal_behind_a_one_way_robot_turns_first() -> None:
     """Only forward and a left turn: a goal behind is reached by turning about 180 deg, then
     going forward."""
