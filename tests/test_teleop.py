@@ -69,8 +69,13 @@ def test_teleop_keys(processes: Processes, client: Client, ros_env: dict[str, st
         os.write(main_fd, b"4")
         read_until(main_fd, "gait: gait2")
         client.spin_until(lambda: "gait2" in gaits)
-        os.write(main_fd, b"g")
-        read_until(main_fd, "gait: teleop_square")
+        for _ in range(20):  # g steps through the library, the installed gaits included
+            os.write(main_fd, b"g")
+            try:
+                read_until(main_fd, "gait: teleop_square", timeout=2.0)
+                break
+            except AssertionError:
+                continue
         client.spin_until(lambda: "teleop_square" in gaits)
         os.write(main_fd, b"J")  # teleop_twist_keyboard's strafe left, repeated while in force
         read_until(main_fd, "cmd_vel: linear (+0.00, +0.50)")
