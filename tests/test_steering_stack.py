@@ -3,6 +3,7 @@ publisher and RViz's goal tool send them (the policy itself is tested in rrrobot
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import pytest
@@ -37,7 +38,8 @@ def test_cmd_vel_and_goal_pose_drive_the_steering(processes: Processes, client: 
                                                   ros_env: dict[str, str], tmp_path: Path,
                                                   stamped: bool) -> None:
     """A forward TwistStamped (a Twist with enable_stamped_cmd_vel false, as Nav2 sends it)
-    starts the library's forward gait (the `gait` parameter says so); a goal in another frame
+    starts the library's forward gait (the `gait` parameter says so), even stamped by the wall
+    clock (said on /diagnostics: aged from its arrival instead); a goal in another frame
     is refused with the reason; a goal where the robot already is ends at once, reached, on
     /diagnostics."""
     library = tmp_path / "gaits"
@@ -53,7 +55,8 @@ def test_cmd_vel_and_goal_pose_drive_the_steering(processes: Processes, client: 
     twist = TwistMsg((0.5, 0.0, 0.0), (0.0, 0.0, 0.0))
     if stamped:
         cmd_vel = publisher(client, names.CMD_VEL)
-        forward = TwistStampedMsg(0, names.BASE_FRAME, twist).encode()  # stamp 0: aged from arrival
+        # Stamped by the wall clock, as a publisher without use_sim_time does: aged from arrival.
+        forward = TwistStampedMsg(time.time_ns(), names.BASE_FRAME, twist).encode()
     else:
         cmd_vel = client.node.create_publisher(message_class(names.CMD_VEL_UNSTAMPED_TYPE), names.CMD_VEL,
                                                qos_profile(TOPIC_QOS[names.CMD_VEL]))
@@ -70,6 +73,8 @@ def test_cmd_vel_and_goal_pose_drive_the_steering(processes: Processes, client: 
     def said(predicate) -> bool:  # type: ignore[no-untyped-def]
         return any(predicate(s) for batch in statuses for s in batch)
 
+    if stamped:
+        client.spin_until(lambda: said(lambda s: s.name.endswith("cmd_vel clock")))
     goal.publish(PoseStampedMsg(0, "map", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)).encode())
     client.spin_until(lambda: said(lambda s: s.name.endswith("rejected goal_pose") and "map" in s.message))
     goal.publish(PoseStampedMsg(0, names.ODOM_FRAME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)).encode())

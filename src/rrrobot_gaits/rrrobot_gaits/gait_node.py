@@ -103,6 +103,7 @@ class GaitControllerNode(Node):
                                  topic_qos(names.ODOM), raw=True)
         self._pose: BodyPose | None = None
         self._goal_said = False
+        self._future_said = False
         self._last_state: JointStateMsg | None = None
         self.get_logger().info(f"tracking {v['gait']} (kp {v['kp']:g}, kd {v['kd']:g}), "
                                f"at most {v['control_rate']:g} Hz")
@@ -198,8 +199,15 @@ class GaitControllerNode(Node):
             return
         now, _ = self._now()
         # A stamp says when the command was meant (diff_drive_controller ages it by its stamp);
-        # an unstamped or zero-stamped one counts from its arrival.
+        # an unstamped or zero-stamped one counts from its arrival, and so does one from the
+        # future (a publisher on the wall clock while the stack runs on sim time), said once.
         t = stamp_ns / NANOSECONDS if stamp_ns else now
+        if t > now + self.steering.settings.cmd_vel_timeout:
+            if not self._future_said:
+                self._future_said = True
+                self._reject("cmd_vel clock", f"cmd_vel stamped {t:.3f} s, ahead of sim time {now:.3f} s "
+                             "(a publisher without use_sim_time?): aged from its arrival instead")
+            t = now
         try:
             self.steering.command_velocity(t, (twist.linear[0], twist.linear[1]), twist.angular[2],
                                            self._pose)
