@@ -91,7 +91,7 @@ def _second_odometry(args: argparse.Namespace, config) -> str | None:  # type: i
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from rrrobot_bringup.offline import default_duration, format_summary, run_compiled, summary
+    from rrrobot_bringup.offline import default_duration, format_summary, run_offline, summary
     from rrrobot_bringup.progress import ProgressBar
 
     if args.from_bag and args.duration is None:
@@ -112,11 +112,11 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     bar = ProgressBar("simulate", enabled=not args.quiet)
     if output is not None:
         with _bag_writer(args, output, _run_metadata(config, "simulate")) as bag:
-            result = run_compiled(config, duration, bag=bag, progress=bar.update,
-                                  second_odometry=second)
+            result = run_offline(config, duration, bag=bag, progress=bar.update,
+                                 second_odometry=second)
         output = bag.path
     else:
-        result = run_compiled(config, duration, progress=bar.update, second_odometry=second)
+        result = run_offline(config, duration, progress=bar.update, second_odometry=second)
     bar.close()
     print(f"rrrobot simulate: {config.gait['gait']} on {config.simulator['model']}, "
           f"{float(result.time[-1]):.2f} s of sim time")
@@ -367,7 +367,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"rrrobot optimize --objective {objective.describe()}, {args.harmonics} harmonics, seed "
         f"{args.seed}, population {args.population} x {args.generations} generations")
     gait_file = GaitFile(args.name, best.gait, description)
-    verified = verify(gait_file, best.metrics, config, objective.describe(),
+    verified = verify(gait_file, best.metrics, config, objective.describe(), window=settings.window,
                       robustness=args.robustness, workers=args.workers)
     paths = report(verified, args.out, outcome.history.best_feasible)
     m = verified.check
@@ -376,15 +376,16 @@ def cmd_optimize(args: argparse.Namespace) -> int:
     print(f"  velocity (base_link)     {m.velocity[0] * 1e3:+.4f} {m.velocity[1] * 1e3:+.4f} mm/s "
           f"(speed {m.speed * 1e3:.4f} mm/s)")
     print(f"  yaw rate                 {m.yaw_rate * 1e3:+.3f} mrad/s")
-    print(f"  search vs re-simulation  {verified.mismatch:.2%}")
+    print(f"  rollouts vs single run   {verified.mismatch:.2e} (same window), "
+          f"{verified.settling:.2%} against the long window")
     for path in paths:
         print(f"  wrote                    {path}")
     if not best.feasible:
         print("rrrobot optimize: no candidate met every constraint", file=sys.stderr)
         return 1
     if verified.mismatch > MATCH_TOLERANCE:
-        print(f"rrrobot optimize: the re-simulation differs by {verified.mismatch:.1%}",
-              file=sys.stderr)
+        print(f"rrrobot optimize: the single-run simulator differs from the search by "
+              f"{verified.mismatch:.2e}", file=sys.stderr)
         return 1
     return 0
 
@@ -467,6 +468,19 @@ def cmd_view(args: argparse.Namespace) -> int:
     else:
         serve_live(host=args.host, port=args.port, namespace=namespace)
     return 0
+
+
+def _add_measurement_options(parser: argparse.ArgumentParser, out: str) -> None:
+    """What rrrobot optimize and sweep share: the measuring window, the cores, the output
+    directory, the parameters of the rolling model."""
+    parser.add_argument("--settle", type=float, default=3.0,
+                        help="seconds after the envelope before measuring (3)")
+    parser.add_argument("--measure", type=float, default=4.0, help="seconds of whole cycles measured (4)")
+    parser.add_argument("--workers", type=int, help="processes (default: every core)")
+    parser.add_argument("--out", default=out, help=f"output directory ({out}/)")
+    parser.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
+                        help=PARAMETER_HELP)
+    parser.add_argument("--quiet", "-q", action="store_true")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -578,21 +592,17 @@ def build_parser() -> argparse.ArgumentParser:
     opt.add_argument("--generations", type=int, default=20)
     opt.add_argument("--sigma", type=float, default=0.08, help="initial step in the [0, 1] code")
     opt.add_argument("--seed", type=int, default=1)
-    opt.add_argument("--start", metavar="GAIT", help="start from this Fourier gait (library or gait3)")
+    opt.add_argument("--start", metavar="GAIT",
+                     help="start from this Fourier gait (library or gait3; default: the best of a "
+                          "scan of Gait 3's family and of winding gaits)")
     opt.add_argument("--max-leg-speed", type=float, default=0.0,
                      help="leg speed limit, rad/s (0: the motor's max_leg_speed, 10)")
     opt.add_argument("--clearance", type=float, default=0.01, help="least leg height above the floor, m")
     opt.add_argument("--tracking-error", type=float, default=0.2, help="largest leg tracking error, rad")
-    opt.add_argument("--settle", type=float, default=3.0, help="seconds after the envelope before measuring")
-    opt.add_argument("--measure", type=float, default=4.0, help="seconds of whole cycles measured")
     opt.add_argument("--robustness", type=float, default=0.1,
                      help="relative change of each body parameter in the robustness check (0.1)")
-    opt.add_argument("--workers", type=int, help="processes (default: every core)")
-    opt.add_argument("--out", default="gaits", help="output directory (gaits/)")
     opt.add_argument("--description", default="", help="the gait file's description")
-    opt.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
-                     help=PARAMETER_HELP)
-    opt.add_argument("--quiet", "-q", action="store_true")
+    _add_measurement_options(opt, "gaits")
     opt.set_defaults(func=cmd_optimize)
 
     swp = sub.add_parser("sweep", help="body parameters against gaits on the rolling model",
@@ -610,13 +620,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="re-optimise these gaits on every body (short CMA-ES from the gait)")
     swp.add_argument("--population", type=int, default=8, help="re-optimisation population (8)")
     swp.add_argument("--generations", type=int, default=6, help="re-optimisation generations (6)")
-    swp.add_argument("--settle", type=float, default=3.0)
-    swp.add_argument("--measure", type=float, default=4.0)
-    swp.add_argument("--workers", type=int, help="processes (default: every core)")
-    swp.add_argument("--out", default="sweep", help="output directory (sweep/)")
-    swp.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
-                     help=PARAMETER_HELP)
-    swp.add_argument("--quiet", "-q", action="store_true")
+    _add_measurement_options(swp, "sweep")
     swp.set_defaults(func=cmd_sweep)
 
     fig = sub.add_parser("figures", help="regenerate the paper's figures and result table",

@@ -1,7 +1,7 @@
 """The whole closed loop of a run whose control is a function of time only, compiled.
 
-``rrrobot_bringup.offline.run_offline`` steps the cores in Python, one lockstep period at a
-time: the gait controller's PD on the reference, :meth:`rrrobot_sim.simulation.Simulation.advance`
+``rrrobot_bringup.offline.run_offline(stepwise=True)`` steps the cores in Python, one lockstep
+period at a time: the gait controller's PD on the reference, :meth:`rrrobot_sim.simulation.Simulation.advance`
 holding the command (zero-order hold) in RK4 steps split by
 :data:`~rrrobot_sim.simulation.MAX_ANGLE_PER_STEP`, the drive's limit, and for the rolling
 model the observation and contact checks after every hold. When the reference depends on time
@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from rrrobot_bringup.config import RunConfig
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits import pd
+from rrrobot_msgs_py.numba_cache import drop_stale
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import kernels, rolling
 from rrrobot_sim import simulation as simulation_module
@@ -45,6 +46,7 @@ RATE_LIMIT = 3
 ASSUMPTION = 4
 """The rolling model's contact assumptions broke at the returned sample."""
 
+drop_stale(__file__, [*kernels.COMPILED_SOURCES, kernels.__file__, pd.__file__])
 _pd_torque = njit(cache=True)(pd.pd_torque)
 
 
@@ -202,22 +204,17 @@ def simulate(config: RunConfig, duration: float) -> Trajectory:
         1.0 / simulation.physics_rate, model.parameters.leg_inertia, model.kernel_parameters,
         states, commands, efforts, specific_forces, friction_ratios, broken)
     stopped = None
-    if outcome != FINISHED:
-        time_ns_stop = int(time_ns[sample])
-        if outcome == ASSUMPTION:
-            stopped = rolling.assumption_broken(time_ns_stop / NANOSECONDS, *broken.tolist())
-        else:
-            # A divergence after the hold from ``sample``: Simulation.advance's words.
-            tipping = simulation_module.tipping_over(model, states[sample], time_ns_stop)
-            if tipping is None:
-                raise DivergenceError(
-                    simulation_module.too_fast(value, time_ns_stop) if outcome == TOO_FAST
-                    else simulation_module.rate_limit(value, time_ns_stop) if outcome == RATE_LIMIT
-                    else simulation_module.not_finite(time_ns_stop))
-            stopped = tipping
-            samples = sample + 1
-        if outcome == ASSUMPTION:
-            samples = sample
+    if outcome == ASSUMPTION:  # broken by the hold that led to ``sample``: the run ends before it
+        stopped = rolling.assumption_broken(int(time_ns[sample]) / NANOSECONDS, *broken.tolist())
+        samples = sample
+    elif outcome != FINISHED:  # the hold from ``sample`` diverged: Simulation.advance's words
+        at = int(time_ns[sample])
+        stopped = simulation_module.tipping_over(model, states[sample], at)
+        if stopped is None:
+            raise DivergenceError(simulation_module.too_fast(value, at) if outcome == TOO_FAST
+                                  else simulation_module.rate_limit(value, at) if outcome == RATE_LIMIT
+                                  else simulation_module.not_finite(at))
+        samples = sample + 1
     return Trajectory(model=model, time_ns=time_ns[:samples], states=states[:samples],
                       commands=commands[:samples], efforts=efforts[:samples],
                       reference=reference[:samples],

@@ -118,7 +118,7 @@ def test_fourier_space_codes_round_trip() -> None:
                                    atol=1e-12)
         assert again.mean == pytest.approx(gait.mean) and again.period == pytest.approx(gait.period)
         assert round(gait.period / space.step) * space.step == pytest.approx(gait.period, abs=1e-12)
-    assert len(scan_gaits(space, "s")) == 7 * 8 + 4 * 4
+    assert len(scan_gaits(space, "s")) == 7 * 8 + 4 * 8
 
 
 def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_path: Path) -> None:
@@ -132,8 +132,9 @@ def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_pa
     assert first.evaluations == 1 + 8 and first.best.feasible
     assert first.best.metrics.velocity[1] > 2e-4
     verified = verify(GaitFile("left_test", first.best.gait), first.best.metrics, config,
-                      "translate 0 1", robustness=0.0, workers=1)
-    assert verified.mismatch < 0.02  # the longer re-simulation agrees with the search
+                      "translate 0 1", window=SHORT, robustness=0.0, workers=1)
+    assert verified.mismatch < 1e-9  # the step-by-step simulator agrees with the rollouts
+    assert verified.settling < 0.05  # and the short window with the long one
     paths = report(verified, tmp_path, first.history.best_feasible)
     loaded = load_gait_file(paths[0])
     assert loaded.performance is not None and loaded.performance.objective == "translate 0 1"
@@ -152,8 +153,52 @@ def test_sweep_rows_and_table(tmp_path: Path) -> None:
     # Lighter legs move the body less: the sideways speed drops.
     assert rows[0].metrics.velocity[1] < rows[1].metrics.velocity[1]
     text = write_csv(rows, tmp_path / "s.csv").read_text().splitlines()
-    assert text[0].startswith("parameter,factor,value,gait,reoptimized,vx_mm_s") and len(text) == 3
+    assert text[0].startswith("parameter,factor,value,gait,reoptimized,feasible,vx_mm_s")
+    assert len(text) == 3 and all(r.feasible for r in rows)
     assert with_body(config, hull_radius=0.25).simulator["hull_com_depth"] == pytest.approx(0.075)
     with pytest.raises(GaitError, match="sweepable"):
         sweep(files, config, parameters=("wheel_count",))
 
+
+
+def test_optimize_and_sweep_commands(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from rrrobot_bringup.cli import main
+
+    out = tmp_path / "gaits"
+    assert main(["optimize", "--name", "cli_gait", "--start", "gait3", "--population", "4",
+                 "--generations", "1", "--robustness", "0", "--settle", "1", "--measure", "1.3",
+                 "--workers", "1", "--out", str(out), "-q"]) == 0
+    printed = capsys.readouterr().out
+    assert "cli_gait: 5 runs" in printed and "rollouts vs single run   0.00e+00" in printed
+    gait_file = load_gait_file(out / "cli_gait.yaml")
+    assert gait_file.performance is not None and gait_file.performance.objective == "translate 1 0"
+    assert (out / "cli_gait.png").exists() and "## Agreement" in (out / "cli_gait.md").read_text()
+    assert main(["optimize", "--name", "gait3", "--out", str(out)]) == 2  # a built-in's name
+    assert main(["sweep", "--gaits", "gait3", "--parameters", "hull_mass", "--factors", "1.0",
+                 "--settle", "1", "--measure", "1.3", "--workers", "1", "--out", str(tmp_path / "s"),
+                 "-q"]) == 0
+    assert (tmp_path / "s" / "sweep.csv").read_text().count("gait3_exported") == 1
+
+
+def test_the_library_does_what_its_files_say() -> None:
+    # Each shipped gait, measured now on the conditions its file records: the figures hold
+    # (a changed model or controller would leave stale metadata: this is what catches it).
+    from rrrobot_gaits.library import GaitLibrary, installed_directory
+
+    directory = installed_directory()
+    assert directory is not None
+    files = GaitLibrary([directory]).with_performance()
+    assert {f.name for f in files} >= {"roll_forward", "roll_backward", "roll_left", "roll_right",
+                                       "turn_left", "turn_right"}
+    config = base_config()
+    with Evaluator(config, Window(), workers=2) as evaluator:
+        measured = evaluator.map(list(files))
+    for f, m in zip(files, measured, strict=True):
+        p = f.performance
+        assert p is not None and p.parameters["pitch_damping"] == 1.0 and p.parameters["kp"] == 20.0
+        scale = max(p.speed, 0.05 * abs(p.yaw_rate))  # the short window settles to about 1 %
+        assert math.hypot(m.velocity[0] - p.velocity[0], m.velocity[1] - p.velocity[1]) < 0.03 * scale
+        assert m.yaw_rate == pytest.approx(p.yaw_rate, rel=0.03, abs=2e-5)
+        assert Limits().feasible(m)
+        if f.name.startswith("roll_"):
+            assert m.speed > 10 * 0.0106e-3  # the issue's target: 10 x Gait 3's 10.6 um/s
