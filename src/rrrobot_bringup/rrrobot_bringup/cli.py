@@ -37,7 +37,8 @@ def _add_run_options(parser: argparse.ArgumentParser) -> None:
                         help="ROS params file (node: {ros__parameters: ...}; /** for all nodes)")
     parser.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"),
                         help="drive to (X, Y) in odom (m) with the odometry in the loop, then hold "
-                             "(parameter goal; the gait defaults to hold, the steering picks the rest)")
+                             "(parameter goal; the gait defaults to hold and the odometry to "
+                             "method:=rolling, the steering picks the gaits)")
     parser.add_argument("--second-odometry", choices=ODOMETRY_METHODS, metavar="METHOD",
                         help="also run the odometry with this method (unicycle or rolling), on "
                              "odom_METHOD, so one bag holds both")
@@ -54,7 +55,9 @@ def _config(args: argparse.Namespace, cycles: int | None = None):  # type: ignor
     # A run to a goal starts holding the legs: the steering picks every gait after that.
     gait = args.gait or ("hold" if goal else None)
     overrides = {"model": args.model, "gait": gait, "cycles": cycles, "goal": goal}
-    base = None
+    # Steering needs the rolling estimator: eq. (5) never sees the rolling in pitch, so a goal
+    # ahead would never come closer. -p method:=... still overrides it.
+    base: dict[str, object] | None = {"odometry.method": "rolling"} if goal else None
     if getattr(args, "from_bag", None):
         from rrrobot_bags import BagReader
 
