@@ -164,9 +164,11 @@ class GaitControllerNode(Node):
 
     def _steer(self, t: float, legs: tuple[float, float], stamp_ns: int) -> None:
         assert self.steering is not None
+        said = self.steering.reason
         started = self.steering.update(t, self.controller, legs, self._pose)
-        if started is not None:
+        if started is not None or self.steering.reason != said:
             self.get_logger().info(f"steering: {self.steering.reason} at t = {t:.3f} s")
+        if started is not None:
             self.set_parameters([Parameter("gait", Parameter.Type.STRING, started)])
         if self.steering.goal_done and not self._goal_said:
             self._goal_said = True
@@ -175,7 +177,6 @@ class GaitControllerNode(Node):
             self.diagnostics.report(level, "goal", self.steering.reason, stamp_ns,
                                     {"goal_x": goal[0], "goal_y": goal[1],
                                      "reached": self.steering.goal_reached}, log=False)
-            self.get_logger().info(f"steering: {self.steering.reason}")
 
     def _on_odom(self, data: bytes) -> None:
         try:

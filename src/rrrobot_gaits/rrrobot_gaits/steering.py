@@ -47,6 +47,9 @@ ZERO_COMMAND = 1e-12
 """A command component at or below this (m/s, rad/s) is zero: the robot holds."""
 DECISION_LEAD = 0.5
 """Fraction of a cycle before its end at which steering decides whether the gait goes on."""
+STALE_ESTIMATE = 1.0
+"""Seconds after which an estimate is too old to drive on: a gait running towards a goal then
+winds down instead of going on (the odometry has stopped)."""
 SETTLE_WINDOW = 2.0
 """Seconds the body must stay slow (``settle_tolerance``) to count as at rest: longer than the
 instants of a rocking swing's turning points, when it is slow but not at rest."""
@@ -279,7 +282,13 @@ class Steering:
             if cycles > self._decided_cycles and \
                     controller.gait_time(t) >= (cycles - DECISION_LEAD) * running.period:
                 self._decided_cycles = cycles
-                decision = self.decide(t, pose, DECISION_LEAD)
+                # The odometry runs beside the controller, not in step: its estimate lags by
+                # `lag`, during which the gait went on moving, as much more to count as done.
+                lag = 0.0 if pose is None or pose.time is None else max(0.0, t - pose.time)
+                if self._goal is not None and lag > STALE_ESTIMATE:
+                    self.reason = f"odometry {lag:.1f} s old: {running.name} winds down"
+                    return None
+                decision = self.decide(t, pose, DECISION_LEAD + lag / running.period)
                 self.reason = decision.reason
                 if decision.motion is running:
                     controller.extend(cycles + 1, t)
