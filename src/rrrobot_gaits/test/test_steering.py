@@ -134,6 +134,25 @@ def test_a_run_still_getting_closer_is_not_turned_away_from() -> None:
     assert abs(robot.x - 0.0502) <= 0.5 * FORWARD.step + 1e-12
 
 
+def test_a_stale_estimate_winds_the_gait_down_and_waits() -> None:
+    """The odometry stops at t = 0: the run started on it ends after its cycle, and nothing
+    starts again until a newer estimate comes."""
+    steering = Steering(FOUR_WAYS, settings())
+    steering.set_goal(0.05, 0.0)
+    controller = GaitController("hold")
+    frozen = BodyPose(0.0, 0.0, 0.0, PITCH0, 0.0, 0.0, time=0.0)
+    started = []
+    for k in range(int(20.0 / STEP)):
+        t = k * STEP
+        name = steering.update(t, controller, (0.0, 0.0), frozen)
+        if name:
+            started.append(name)
+        controller.command(t, (0.0, 0.0), (0.0, 0.0))
+    gait = controller.gait
+    assert started == ["gait1"] and gait is not None and gait.cycles == 1
+    assert controller.finished(20.0) and steering.active and "old" in steering.reason
+
+
 def test_goal_behind_a_one_way_robot_turns_first() -> None:
     """Only forward and a left turn: a goal behind is reached by turning about 180 deg, then
     going forward."""
