@@ -80,3 +80,19 @@ def test_cmd_vel_and_goal_pose_drive_the_steering(processes: Processes, client: 
     goal.publish(PoseStampedMsg(0, names.ODOM_FRAME, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)).encode())
     client.spin_until(lambda: said(lambda s: s.name.endswith(": goal") and s.level == DiagnosticStatusMsg.OK
                                    and s.message.startswith("goal reached")), timeout=60.0)
+
+
+@pytest.mark.slow
+def test_launch_drives_to_a_goal_and_stops_there(ros_env: dict[str, str], tmp_path: Path) -> None:
+    """`rrrobot launch --goal`: the whole stack over DDS, the odometry in the loop; it stops
+    when the gait controller says the goal ended and reports the error by ground truth."""
+    from .test_rolling_stack import run_cli
+
+    out = run_cli(ros_env, tmp_path, "launch", "--model", "rolling", "--goal", "0", "0.003",
+                  "-p", "roll_damping:=1.0", "-p", "pitch_damping:=1.0", "-p", "yaw_damping:=1.0",
+                  "-p", "kp:=20.0", "-p", "kd:=0.4", "-q")
+    assert out.returncode == 0, out.stdout + out.stderr
+    values = dict(line.split(maxsplit=1) for line in out.stdout.splitlines() if line.startswith("  "))
+    assert values["goal_outcome"].startswith("goal reached")
+    assert float(values["goal_error_m"]) <= 2e-3  # goal_tolerance
+    assert float(values["sim_time_s"]) < 120.0  # it stopped at the goal, not at a limit
