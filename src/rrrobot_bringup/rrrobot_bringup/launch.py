@@ -317,7 +317,9 @@ def launch(
                 f"__node:={second}", f"{names.ODOM}:={names.SECOND_ODOM[second_odometry]}"))
         logs = log_dir or Path(tmp)
         logs.mkdir(parents=True, exist_ok=True)
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        # Not sys.argv: rcl would read the command line's `-p gait:=gait2` as a remap rule of
+        # the launcher's own topics (and warn that the syntax is deprecated).
+        rclpy.init(args=[], signal_handler_options=SignalHandlerOptions.NO)
         end_ns = None if duration is None else round(duration * NANOSECONDS)
         monitor = Monitor(namespace, config, bag, end_ns, second_odometry)
         executor = make_executor()
