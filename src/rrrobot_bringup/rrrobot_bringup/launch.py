@@ -151,6 +151,9 @@ class Collected:
     limit: int = SAMPLE_LIMIT
     first_state_time: float | None = None
     """Wall time (``time.time()``) the first state arrived."""
+    goal_outcome: str | None = None
+    goal_end_ns: int | None = None
+    """When the gait controller said its goal ended (a run to a goal stops there)."""
 
     def keeps(self, stamp_ns: int) -> bool:
         """Whether samples at ``stamp_ns`` are kept at the current decimation."""
@@ -186,7 +189,7 @@ class Collected:
             odom=_forward_fill(column(self.odom, 2)), wall_seconds=wall,
             pitch=state[:, 6] if rolling else None,
             position=_forward_fill(column(self.truth, 2)) if rolling else None,
-            peak_friction_ratio=self.peak_friction_ratio)
+            peak_friction_ratio=self.peak_friction_ratio, goal_outcome=self.goal_outcome)
 
 
 def _forward_fill(values: np.ndarray) -> np.ndarray:
@@ -314,11 +317,15 @@ class Monitor:
         self.data.add(self.data.torques, msg.stamp_ns, legs_of(msg, "effort"))
 
     def _on_diagnostics(self, raw: bytes) -> None:
-        for status in DiagnosticArrayMsg.decode(raw).status:
+        diagnostics = DiagnosticArrayMsg.decode(raw)
+        for status in diagnostics.status:
             if status.name.endswith("simulator: realtime loop"):
                 self.data.loop = dict(status.values)
             elif status.name.endswith("simulator: contact"):
                 self.data.peak_friction_ratio = float(dict(status.values)["peak_friction_ratio"])
+            elif status.name.endswith("gait_controller: goal"):
+                self.data.goal_outcome = status.message
+                self.data.goal_end_ns = diagnostics.stamp_ns
             elif status.level >= DiagnosticStatusMsg.WARN:
                 self.data.warnings[status.name] = status.message
 
@@ -390,7 +397,9 @@ def launch(
                 f"__node:={second}", f"{names.ODOM}:={names.SECOND_ODOM[second_odometry]}")))
         logs = log_dir or Path(tmp)
         logs.mkdir(parents=True, exist_ok=True)
-        rclpy.init(args=None if processes else composed_logging(logs),
+        # Not sys.argv: rcl would read the command line's `-p gait:=gait2` as a remap rule of
+        # the launcher's own topics (and warn that the syntax is deprecated).
+        rclpy.init(args=[] if processes else composed_logging(logs),
                    signal_handler_options=SignalHandlerOptions.NO)
         end_ns = None if duration is None else round(duration * NANOSECONDS)
         monitor = Monitor(namespace, config, bag, end_ns, second_odometry, local=not processes)
@@ -415,7 +424,9 @@ def launch(
                 # busy EventsExecutor does not honour a spin's timeout: the timer does.)
                 monitor.wake = Future()
                 executor.spin_until_future_complete(monitor.wake, timeout_sec=POLL_PERIOD)
-                if end_ns is not None and monitor.reached_end:
+                if end_ns is None and monitor.data.goal_end_ns is not None:
+                    end_ns = monitor.end_ns = monitor.data.goal_end_ns  # a run to a goal ends with it
+                if end_ns is not None and monitor.data.latest_ns >= end_ns:
                     # Stop time, then let the last answers and statistics arrive.
                     set_paused(monitor.node, executor, namespace, True, stop)
                     _spin_for(executor, host.drain_time)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -26,13 +26,14 @@ from rrrobot_estimator import configure as estimator_configure
 from rrrobot_estimator.rolling import RollingState
 from rrrobot_estimator.unicycle import OdometryState
 from rrrobot_gaits import configure as gait_configure
+from rrrobot_gaits.controller import GaitController
 from rrrobot_gaits.gaits import GaitError
+from rrrobot_gaits.steering import BodyPose, Steering
 from rrrobot_msgs_py import conversions, names
 from rrrobot_msgs_py.messages import ClockMsg
 from rrrobot_msgs_py.qos import TOPIC_QOS
 from rrrobot_msgs_py.timing import RateLimiter
 from rrrobot_sim import configure as sim_configure
-from rrrobot_sim import rolling
 from rrrobot_sim.imu import ImuSensor
 from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, SimulationState
 
@@ -74,16 +75,18 @@ class RunResult:
     friction_warnings: int = 0
     stopped: str | None = None
     """Why the run ended early (the rolling model's assumptions broke: which and when)."""
+    goal_outcome: str | None = None
+    """How a run to the ``goal`` parameter's point ended (the steering's last word)."""
 
     @property
     def rest_position(self) -> NDArray[np.float64] | None:
-        """Rest-equivalent x, y of B (:func:`rrrobot_sim.rolling.rest_equivalent_xy`) with
+        """Rest-equivalent x, y of B (:func:`rrrobot_msgs_py.conversions.rest_equivalent_xy`) with
         the initial pitch as reference, m; None without a position."""
         if self.position is None or self.pitch is None:
             return None
         radius = sim_configure.rolling_parameters(self.config.simulator).radius
-        x, y = rolling.rest_equivalent_xy(self.position[:, 0], self.position[:, 1], self.roll,
-                                                self.pitch, self.yaw, radius, float(self.pitch[0]))
+        x, y = conversions.rest_equivalent_xy(self.position[:, 0], self.position[:, 1], self.roll,
+                                              self.pitch, self.yaw, radius, float(self.pitch[0]))
         return np.column_stack([x, y])
 
     @property
@@ -125,14 +128,15 @@ def run_offline(
     compiled call (:func:`rrrobot_bringup.closed_loop.simulate`), then the sensors, odometry
     and messages of every sample are made at once (:func:`result_of`). ``stepwise`` steps
     the cores in Python one lockstep period at a time instead, as the nodes do: the readable
-    reference (the tests hold both to the same numbers and bags), and the loop to build on
-    for a control that reads the state.
+    reference (the tests hold both to the same numbers and bags), and the loop for a control
+    that reads the state: a run to a ``goal`` (the steering on the odometry's estimate)
+    always takes it.
 
     ``second_odometry`` (a method) runs a second odometry beside the first, on
     ``names.SECOND_ODOM[method]``, with the same parameters otherwise.
     """
     wall_start = time.perf_counter()
-    if not stepwise:
+    if not stepwise and not config.gait["goal"]:
         from rrrobot_bringup import closed_loop
 
         trajectory = closed_loop.simulate(config, duration)
@@ -149,10 +153,15 @@ def run_offline(
     outputs = _Outputs(config, steps + 1, state.position is not None, bag, second_odometry)
     stopped: str | None = None
     report_every = max(1, steps // 100)
+    steering = _goal_steering(config, controller)
     for k in range(steps + 1):
-        torques, reference = controller.command(state.time_ns / NANOSECONDS, state.legs, state.leg_rates)
+        t = state.time_ns / NANOSECONDS
+        if steering is not None:
+            # The estimate of the sample before: the node, too, steers by the odom it has.
+            steering.update(t, controller, state.legs, outputs.pose())
+        torques, reference = controller.command(t, state.legs, state.leg_rates)
         outputs.sample(k, state, torques, reference.position, reference.velocity)
-        if k == steps:
+        if k == steps or (steering is not None and steering.goal_done):
             break
         try:
             state = simulation.advance(torques, step_ns)
@@ -162,9 +171,26 @@ def run_offline(
         if progress is not None and k % report_every == 0:
             progress(state.time, steps * step_ns / NANOSECONDS)
     watch = simulation.contact_watch
-    return outputs.result(time.perf_counter() - wall_start, stopped,
-                          watch.worst_friction_ratio if watch else float("nan"),
-                          watch.friction_warnings if watch else 0)
+    result = outputs.result(time.perf_counter() - wall_start, stopped,
+                            watch.worst_friction_ratio if watch else float("nan"),
+                            watch.friction_warnings if watch else 0)
+    if steering is None:
+        return result
+    outcome = steering.reason if steering.goal_done else f"time ran out: {steering.reason}"
+    return replace(result, goal_outcome=outcome)
+
+
+def _goal_steering(config: RunConfig, controller: GaitController) -> Steering | None:
+    """The steering towards the ``goal`` parameter's point (None without a goal).
+
+    Raises GaitError when no library gait has a measured motion to steer with."""
+    if not config.gait["goal"]:
+        return None
+    steering = gait_configure.steering(config.gait, controller.library or gait_configure.library(config.gait))
+    if steering is None:
+        raise GaitError("a goal needs library gaits with measured performance to steer with; "
+                        "none has any (rrrobot gaits list)")
+    return steering
 
 
 def result_of(config: RunConfig, trajectory: Trajectory, *, bag: BagWriter | None = None,
@@ -242,6 +268,7 @@ class _Outputs:
             add_topics(bag, has_position, second_odometry)
         self.columns = np.empty((samples, 16))
         self.filled = 0
+        self._estimate: tuple[int, OdometryState | RollingState, tuple[float, float, float]] | None = None
 
     def sample(self, k: int, state: SimulationState, torques: tuple[float, float],
                reference_position: tuple[float, float], reference_velocity: tuple[float, float]) -> None:
@@ -251,6 +278,7 @@ class _Outputs:
         imu = sim_configure.imu_message(self.imu_sensor, state)
         sample = estimator_configure.sample(imu)
         est = self.odometry.update(sample)
+        self._estimate = (t_ns, est, imu.angular_velocity)
         second = self.second
         second_est = None if second is None else second[1].update(sample)
         position = state.position or (0.0, 0.0, 0.0)
@@ -281,6 +309,15 @@ class _Outputs:
         bag.write(self.command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
         bag.write(self.reference_topic, t_ns, conversions.leg_reference(
             t_ns, reference_position, reference_velocity).encode())
+
+    def pose(self) -> BodyPose | None:
+        """The latest estimate as the steering reads it from ``odom`` (None before the first)."""
+        if self._estimate is None:
+            return None
+        t_ns, est, rates = self._estimate
+        msg = estimator_configure.message(t_ns, est, rates, self.odom_params["odom_frame"],
+                                          self.odom_params["base_frame"])
+        return BodyPose(*conversions.planar_pose(msg), time=t_ns / NANOSECONDS)
 
     def result(self, wall: float, stopped: str | None, peak_friction_ratio: float,
                friction_warnings: int) -> RunResult:
@@ -324,6 +361,16 @@ def summary(result: RunResult) -> dict[str, float | str]:
             "eq5_error_m": float(np.hypot(*(result.odom[-1] - true))),
             "peak_friction_ratio": result.peak_friction_ratio,
         })
+        goal = result.config.gait["goal"]
+        if goal:
+            values.update({
+                "goal_x_m": float(goal[0]),
+                "goal_y_m": float(goal[1]),
+                "goal_error_m": float(np.hypot(true[0] - goal[0], true[1] - goal[1])),
+                "goal_odometry_error_m": float(np.hypot(*(result.odom[-1] - np.asarray(goal)))),
+            })
+    if result.goal_outcome is not None:
+        values["goal_outcome"] = result.goal_outcome
     return values
 
 
