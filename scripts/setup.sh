@@ -18,7 +18,7 @@ stamp="$venv/.rrrobot-setup"
 if [[ -x "$venv/bin/python" && -f "$stamp" && "$(cat "$stamp")" == "$want" ]]; then
   exit 0
 fi
-echo "setup: installing into $venv (first run takes about a minute)" >&2
+echo "setup: installing into $venv (the first run takes two to three minutes)" >&2
 [[ -x "$venv/bin/python" ]] || "$python" -m venv "$venv"
 # Some machines' pip configuration names local indexes that do not exist; pip warns about each
 # of them for every package. Those lines say nothing about this install, so they are dropped.

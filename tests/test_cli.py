@@ -46,6 +46,7 @@ def test_simulate_writes_a_bag_and_prints_a_summary(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("args, reason", [
     (["simulate", "--gait", "gait1", "-p", "kp:=-1"], "below its minimum"),
+    (["simulate", "--gait", "gait1", "-p", "kp:=1e9"], "above its maximum"),  # rcl's double, not a string
     (["simulate", "-p", "gait:=moonwalk", "--cycles", "1"], "unknown gait 'moonwalk'; valid gaits: yaw"),
     (["simulate", "--gait", "moonwalk", "--cycles", "1"], "unknown gait 'moonwalk'; valid gaits: yaw"),
     (["gaits", "check", "missing.yaml"], "missing.yaml: cannot read"),
@@ -63,6 +64,13 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path: Path, args: list[str], reaso
     assert reason in out.stderr
     assert len(out.stderr.strip().splitlines()) == 1
     assert "Traceback" not in out.stderr
+
+
+def test_gaits_check_refuses_a_file_the_library_would_refuse(tmp_path: Path) -> None:
+    (tmp_path / "d1.yaml").write_text(
+        "format: 1\nname: other\nperiod: 1\nkeyframes: [[0, 0, 0], [0.5, 0.5, 0.5]]\n")
+    out = rrrobot("gaits", "check", "d1.yaml", cwd=tmp_path)
+    assert out.returncode == 2 and "must be named other.yaml" in out.stderr
 
 
 def test_info_reports_topics_and_parameters(tmp_path: Path) -> None:

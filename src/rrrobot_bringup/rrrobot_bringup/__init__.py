@@ -1,4 +1,5 @@
-"""The rrrobot command line: launch, simulate, record, play, info, teleop, figures."""
+"""The rrrobot command line: launch, simulate, record, play, info, teleop, figures, view,
+analyze, evaluate, gaits, optimize, sweep."""
 
 from __future__ import annotations
 

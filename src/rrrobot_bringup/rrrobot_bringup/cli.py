@@ -318,7 +318,7 @@ def cmd_gaits(args: argparse.Namespace) -> int:
         if not args.names:
             raise UsageError("gaits check needs one or more gait files")
         for path in args.names:
-            gait_file = library.load_gait_file(path)
+            gait_file = library.load_library_file(path)
             print(f"{path}: gait {gait_file.name}, period {gait_file.gait.period:g} s: valid")
         return 0
     names = args.names or [n for n in GAIT_NAMES if n not in ("hold", "manual")]

@@ -39,7 +39,7 @@ def read_params_file(path: str | Path, namespace: str = "") -> list[parameters.F
     from rclpy.parameter import parameter_dict_from_yaml_file, parameter_value_to_python
 
     try:
-        content = yaml.safe_load(Path(path).read_text())
+        content = parameters.load_yaml(Path(path).read_text())
     except OSError as exc:
         raise parameters.ParameterValueError(f"cannot read params file {path}: {exc.strerror}") from exc
     except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of over 4300 digits
@@ -69,13 +69,26 @@ def read_params_file(path: str | Path, namespace: str = "") -> list[parameters.F
         except (yaml.YAMLError, RuntimeError, TypeError, ValueError, OverflowError) as exc:
             raise parameters.ParameterValueError(
                 f"params file {path} [{key}]: {parameters.yaml_reason(exc)}") from exc
-        values = {name: parameter_value_to_python(msg.value) for name, msg in messages.items()}
+        section = content[key]["ros__parameters"]
+        values = {name: _as_rcl_reads(parameter_value_to_python(msg.value), section, name)
+                  for name, msg in messages.items()}
         if str(key).rstrip("/").split("/")[-1] in ("*", "**"):
             # A section for any node: each value goes to the nodes that declare it.
             entries.append((f"{path} [{key}]", None, values))
         else:
             entries += [(f"{path} [{key}]", node, values) for node in matched]
     return entries
+
+
+def _as_rcl_reads(value: Any, section: dict[str, Any], name: str) -> Any:
+    """rclpy's parser reads YAML 1.1, where ``1e9`` is a string; rcl (which a node's
+    --params-file goes through) reads it as a double: take the double."""
+    if not isinstance(value, str):
+        return value
+    node: Any = section
+    for part in name.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+    return node if isinstance(node, float) else value
 
 
 def _node_pattern_matches(pattern: str, qualified: str) -> bool:

@@ -62,6 +62,13 @@ def test_a_node_section_overrides_the_wildcard(tmp_path: Path) -> None:
     assert RunConfig.from_cli([], [str(path)]).values["simulator"]["torque_limit"] == 0.8
 
 
+def test_exponent_floats_are_doubles_as_rcl_reads_them(tmp_path: Path) -> None:
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    kp: 1e1\n    kd: 5E-1\n    gait: \"1e1\"\n")
+    assert [dict(v) for _, _, v in read_params_file(path)] == [{"kp": 10.0, "kd": 0.5, "gait": "1e1"}]
+    assert RunConfig.from_cli(["kp:=2.5e1"], []).values["gait_controller"]["kp"] == 25.0
+
+
 @pytest.mark.parametrize(("text", "reason"), [
     ("[1, 2]", "must map node names"),
     ("simulator: 3", "no ros__parameters"),

@@ -304,6 +304,16 @@ def load_gait_file(path: str | os.PathLike[str]) -> GaitFile:
     return _parsed(text, str(path))
 
 
+def load_library_file(path: str | os.PathLike[str]) -> GaitFile:
+    """:func:`load_gait_file` for a library: the file must also be named after its gait (the
+    name selects it), else GaitFileError."""
+    gait_file = load_gait_file(path)
+    if Path(path).name != f"{gait_file.name}{SUFFIX}":
+        raise GaitFileError(f"{path}: the file of gait {gait_file.name!r} must be "
+                            f"named {gait_file.name}{SUFFIX}")
+    return gait_file
+
+
 # -- writing --------------------------------------------------------------------------------
 
 
@@ -413,10 +423,7 @@ class GaitLibrary:
             if not directory.is_dir():
                 raise GaitFileError(f"{directory}: gait directory does not exist")
             for path in sorted(directory.glob(f"*{SUFFIX}")):
-                gait_file = load_gait_file(path)
-                if path.stem != gait_file.name:
-                    raise GaitFileError(f"{path}: the file of gait {gait_file.name!r} must be "
-                                        f"named {gait_file.name}{SUFFIX}")
+                gait_file = load_library_file(path)
                 self._files.setdefault(gait_file.name, gait_file)
 
     @classmethod

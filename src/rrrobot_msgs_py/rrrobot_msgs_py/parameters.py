@@ -285,6 +285,23 @@ def yaml_reason(exc: Exception) -> str:
     return lines[0] if lines else type(exc).__name__
 
 
+class RclLoader(yaml.SafeLoader):
+    """PyYAML's safe loader with rcl's reading of plain scalars: ``1e9`` and ``1e-3`` are
+    doubles (rcl's parser takes any plain scalar strtod reads whole), where YAML 1.1 wants a
+    dot in the mantissa and calls them strings."""
+
+
+RclLoader.add_implicit_resolver(  # type: ignore[no-untyped-call]
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def load_yaml(text: str) -> Any:
+    """YAML as rcl reads parameter values (:class:`RclLoader`)."""
+    return yaml.load(text, Loader=RclLoader)  # a SafeLoader subclass: no arbitrary objects
+
+
 def parse_assignment(text: str) -> tuple[str, Any]:
     """``NAME:=VALUE`` with VALUE read as YAML (``1.5``, ``true``, ``[0, 1]``, ``gait2``)."""
     if ":=" not in text:
@@ -294,7 +311,7 @@ def parse_assignment(text: str) -> tuple[str, Any]:
     if not _PARAMETER_NAME.fullmatch(name):
         raise ParameterValueError(f"not a parameter name: {name!r} (NAME or node.NAME)")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else ""
+        value = load_yaml(raw) if raw.strip() else ""
     except (yaml.YAMLError, ValueError) as exc:  # ValueError: an integer of over 4300 digits
         raise ParameterValueError(f"cannot parse value of {name}: {yaml_reason(exc)}") from exc
     except RecursionError as exc:
