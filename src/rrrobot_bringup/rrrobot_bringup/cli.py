@@ -422,7 +422,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     library = GaitLibrary.default()
     names = args.gaits or ["gait3", *(f.name for f in library.with_performance())]
     # A built-in gait runs as its export (gait3 as gait3_exported: the same reference).
-    files = [library.get(n) if n in library else export_gait_file(n) for n in names]
+    files = [export_gait_file(n) if n in GAIT_NAMES else library.get(n) for n in names]
     bar = ProgressBar("sweep", unit="runs", enabled=not args.quiet)
     rows = sweep(files, base_config(args.assignments), parameters=args.parameters or BODY_PARAMETERS,
                  factors=args.factors, window=Window(settle=args.settle, measure=args.measure),
@@ -713,6 +713,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"rrrobot {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader went away (`rrrobot info | head`): nothing left to say
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit's flush
+        return 141  # 128 + SIGPIPE, as a shell tool killed by it
     except Exception as exc:
         from rrrobot_sim.rolling import AssumptionError
 
