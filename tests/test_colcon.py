@@ -61,7 +61,7 @@ def test_colcon_build_and_run(tmp_path: Path, ros_env: dict[str, str]) -> None:
     library = install / "rrrobot_gaits" / "share" / "rrrobot_gaits" / "gaits"
     assert {p.name for p in library.glob("*.yaml")} >= {"roll_forward.yaml", "turn_left.yaml"}
     found = subprocess.run(
-        ["bash", "-c", "source install/setup.bash && cd / && python3 -c 'from rrrobot_gaits.library "
-         "import installed_directory; print(installed_directory())'"],
+        ["bash", "-c", f"source install/setup.bash && cd / && {sys.executable} -c 'from "
+         "rrrobot_gaits.library import installed_directory; print(installed_directory())'"],
         cwd=workspace, env=ros_env, capture_output=True, text=True, timeout=60, check=False)
     assert found.stdout.strip() == str(library), found.stdout + found.stderr
