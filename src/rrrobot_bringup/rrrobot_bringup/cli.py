@@ -95,7 +95,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     if output is not None:
         with _bag_writer(args, output, _run_metadata(config, "simulate")) as bag:
             result = run_offline(config, duration, bag=bag, progress=bar.update,
-                                 second_odometry=second)
+                                  second_odometry=second)
         output = bag.path
     else:
         result = run_offline(config, duration, progress=bar.update, second_odometry=second)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,6 +31,9 @@ from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import rolling
 from rrrobot_sim.imu import ImuSensor
 from rrrobot_sim.simulation import NANOSECONDS, AssumptionError, SimulationState
+
+if TYPE_CHECKING:
+    from rrrobot_bringup.closed_loop import Trajectory
 
 RECORDED_TOPICS = (names.CLOCK, names.JOINT_STATES, names.IMU, names.JOINT_COMMANDS,
                    names.GAIT_REFERENCE, names.ODOM)
@@ -109,93 +113,175 @@ def run_offline(
     bag: BagWriter | None = None,
     progress: Progress | None = None,
     second_odometry: str | None = None,
+    stepwise: bool = False,
 ) -> RunResult:
     """Simulate ``duration`` sim seconds; write every message to ``bag`` if given.
+
+    The gait's reference depends on time only, so by default the closed loop runs in one
+    compiled call (:func:`rrrobot_bringup.closed_loop.simulate`), then the sensors, odometry
+    and messages of every sample are made at once (:func:`result_of`). ``stepwise`` steps
+    the cores in Python one lockstep period at a time instead, as the nodes do: the readable
+    reference (the tests hold both to the same numbers and bags), and the loop to build on
+    for a control that reads the state.
 
     ``second_odometry`` (a method) runs a second odometry beside the first, on
     ``names.SECOND_ODOM[method]``, with the same parameters otherwise.
     """
-    sim_params, odom_params = config.simulator, config.odometry
-    model_name = sim_params["model"]
-    simulation = sim_configure.simulation(sim_params, config.initial_legs())
+    wall_start = time.perf_counter()
+    if not stepwise:
+        from rrrobot_bringup import closed_loop
+
+        trajectory = closed_loop.simulate(config, duration)
+        result = result_of(config, trajectory, bag=bag, second_odometry=second_odometry,
+                           wall_start=wall_start)
+        if progress is not None:
+            progress(float(result.time[-1]), duration)
+        return result
+    simulation = sim_configure.simulation(config.simulator, config.initial_legs())
     controller = gait_configure.controller(config.gait)
-    odometry = config.make_odometry()
-    imu_sensor = ImuSensor.from_values(sim_params)
-    second = None if second_odometry is None else (
-        names.resolve(names.SECOND_ODOM[second_odometry]),
-        estimator_configure.odometry({**odom_params, "method": second_odometry}))
-    odom_limiter = RateLimiter(odom_params["publish_rate"])
     step_ns = config.step_ns
     steps = round(duration * NANOSECONDS / step_ns)
-    clock_topic, state_topic, imu_topic, command_topic, reference_topic, odom_topic = (
-        names.resolve(t) for t in RECORDED_TOPICS)
-    has_position = simulation.state.position is not None
-    truth_topic = names.resolve(names.GROUND_TRUTH)
-    if bag is not None:
-        for topic in RECORDED_TOPICS + (ROLLING_TOPICS if has_position else ()):
-            bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
-        if second_odometry is not None:
-            topic = names.SECOND_ODOM[second_odometry]
-            bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
-    columns = np.empty((steps + 1, 16))
     state: SimulationState = simulation.state
-    wall_start = time.perf_counter()
+    outputs = _Outputs(config, steps + 1, state.position is not None, bag, second_odometry)
     stopped: str | None = None
     report_every = max(1, steps // 100)
     for k in range(steps + 1):
-        t_ns = state.time_ns
-        t = t_ns / NANOSECONDS
-        omega = state.angular_velocity
-        imu = sim_configure.imu_message(imu_sensor, state)
-        sample = estimator_configure.sample(imu)
-        est = odometry.update(sample)
-        second_est = None if second is None else second[1].update(sample)
-        torques, reference = controller.command(t, state.legs, state.leg_rates)
-        position = state.position or (0.0, 0.0, 0.0)
-        columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw,
-                      *reference.position, *torques, *_planar(est), state.pitch, position[0], position[1])
-        if bag is not None:
-            bag.write(clock_topic, t_ns, ClockMsg(t_ns).encode())
-            bag.write(state_topic, t_ns, conversions.joint_state(
-                t_ns, model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
-                state.roll_rate, state.yaw_rate, state.pitch, state.pitch_rate).encode())
-            bag.write(imu_topic, t_ns, imu.encode())
-            if state.position is not None and state.linear_velocity is not None:
-                bag.write(truth_topic, t_ns, conversions.ground_truth(
-                    t_ns, state.position, state.roll, state.pitch, state.yaw, state.linear_velocity,
-                    omega).encode())
-            if odom_limiter.accept(t_ns):
-                bag.write(odom_topic, t_ns, estimator_configure.message(
-                    t_ns, est, imu.angular_velocity, odom_params["odom_frame"],
-                    odom_params["base_frame"]).encode())
-                if second is not None and second_est is not None:
-                    bag.write(second[0], t_ns, estimator_configure.message(
-                        t_ns, second_est, imu.angular_velocity, odom_params["odom_frame"],
-                        odom_params["base_frame"]).encode())
-            bag.write(command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
-            bag.write(reference_topic, t_ns, conversions.leg_reference(
-                t_ns, reference.position, reference.velocity).encode())
+        torques, reference = controller.command(state.time_ns / NANOSECONDS, state.legs, state.leg_rates)
+        outputs.sample(k, state, torques, reference.position, reference.velocity)
         if k == steps:
             break
         try:
             state = simulation.advance(torques, step_ns)
         except AssumptionError as exc:  # the model no longer holds: the run ends here
             stopped = str(exc)
-            columns = columns[:k + 1]
             break
         if progress is not None and k % report_every == 0:
             progress(state.time, steps * step_ns / NANOSECONDS)
-    wall = time.perf_counter() - wall_start
     watch = simulation.contact_watch
+    return outputs.result(time.perf_counter() - wall_start, stopped,
+                          watch.worst_friction_ratio if watch else float("nan"),
+                          watch.friction_warnings if watch else 0)
+
+
+def result_of(config: RunConfig, trajectory: Trajectory, *, bag: BagWriter | None = None,
+              second_odometry: str | None = None, wall_start: float | None = None) -> RunResult:
+    """The RunResult of a compiled run's trajectory: each sample's sensors, odometry and
+    messages (into ``bag`` if given), as :func:`run_offline` makes them step by step;
+    ``wall_start`` is the perf_counter time the run began (default: now)."""
+    from rrrobot_bringup import bulk_outputs
+
+    start = time.perf_counter() if wall_start is None else wall_start
+    outputs = bulk_outputs.run_outputs(config, trajectory, with_messages=bag is not None,
+                                       second_odometry=second_odometry)
+    if bag is not None:
+        add_topics(bag, trajectory.model.name == "rolling", second_odometry)
+        bag.write_rows(outputs.messages)
+    s = bulk_outputs.samples_of(trajectory)
+    position = s.position if s.position is not None else np.zeros((len(s.time_ns), 3))
+    columns = np.column_stack([s.time_ns / NANOSECONDS, s.legs, s.leg_rates, s.roll, s.yaw,
+                               trajectory.reference[:, :2], trajectory.commands, outputs.odom, s.pitch,
+                               position[:, :2]])
+    ratios = trajectory.friction_ratios
+    worst, warnings = float("nan"), 0
+    if ratios is not None:
+        mu = sim_configure.rolling_parameters(config.simulator).friction_coefficient
+        exceeded = ratios > mu
+        worst = float(ratios.max())
+        warnings = int(np.count_nonzero(exceeded[1:] & ~exceeded[:-1]) + int(exceeded[0]))
+    return _result(config, columns, s.position is not None, time.perf_counter() - start, trajectory.stopped,
+                   worst, warnings)
+
+
+def add_topics(bag: BagWriter, has_position: bool, second_odometry: str | None) -> None:
+    """Declare what a run records, in the order its messages come."""
+    for topic in RECORDED_TOPICS + (ROLLING_TOPICS if has_position else ()):
+        bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+    if second_odometry is not None:
+        topic = names.SECOND_ODOM[second_odometry]
+        bag.add_topic(names.resolve(topic), names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+
+
+def _result(config: RunConfig, columns: NDArray[np.float64], has_position: bool, wall: float,
+            stopped: str | None, peak_friction_ratio: float, friction_warnings: int) -> RunResult:
     return RunResult(
         config=config, time=columns[:, 0], legs=columns[:, 1:3], leg_rates=columns[:, 3:5],
         roll=columns[:, 5], yaw=columns[:, 6], reference=columns[:, 7:9], torque=columns[:, 9:11],
         odom=columns[:, 11:13], wall_seconds=wall,
         pitch=columns[:, 13] if has_position else None,
         position=columns[:, 14:16] if has_position else None,
-        peak_friction_ratio=watch.worst_friction_ratio if watch else float("nan"),
-        friction_warnings=watch.friction_warnings if watch else 0, stopped=stopped,
+        peak_friction_ratio=peak_friction_ratio, friction_warnings=friction_warnings, stopped=stopped,
     )
+
+
+class _Outputs:
+    """What every sample publishes (IMU, odometry, the messages into the bag) and the
+    columns of the RunResult, shared by the step-by-step and the compiled runs."""
+
+    def __init__(self, config: RunConfig, samples: int, has_position: bool, bag: BagWriter | None,
+                 second_odometry: str | None) -> None:
+        sim_params, odom_params = config.simulator, config.odometry
+        self.config = config
+        self.model_name = sim_params["model"]
+        self.odom_params = odom_params
+        self.odometry = config.make_odometry()
+        self.imu_sensor = ImuSensor.from_values(sim_params)
+        self.second = None if second_odometry is None else (
+            names.resolve(names.SECOND_ODOM[second_odometry]),
+            estimator_configure.odometry({**odom_params, "method": second_odometry}))
+        self.odom_limiter = RateLimiter(odom_params["publish_rate"])
+        (self.clock_topic, self.state_topic, self.imu_topic, self.command_topic, self.reference_topic,
+         self.odom_topic) = (names.resolve(t) for t in RECORDED_TOPICS)
+        self.truth_topic = names.resolve(names.GROUND_TRUTH)
+        self.has_position = has_position
+        self.bag = bag
+        if bag is not None:
+            add_topics(bag, has_position, second_odometry)
+        self.columns = np.empty((samples, 16))
+        self.filled = 0
+
+    def sample(self, k: int, state: SimulationState, torques: tuple[float, float],
+               reference_position: tuple[float, float], reference_velocity: tuple[float, float]) -> None:
+        t_ns = state.time_ns
+        t = t_ns / NANOSECONDS
+        omega = state.angular_velocity
+        imu = sim_configure.imu_message(self.imu_sensor, state)
+        sample = estimator_configure.sample(imu)
+        est = self.odometry.update(sample)
+        second = self.second
+        second_est = None if second is None else second[1].update(sample)
+        position = state.position or (0.0, 0.0, 0.0)
+        self.columns[k] = (t, *state.legs, *state.leg_rates, state.roll, state.yaw, *reference_position,
+                           *torques, *_planar(est), state.pitch, position[0], position[1])
+        self.filled = k + 1
+        bag = self.bag
+        if bag is None:
+            return
+        odom_params = self.odom_params
+        bag.write(self.clock_topic, t_ns, ClockMsg(t_ns).encode())
+        bag.write(self.state_topic, t_ns, conversions.joint_state(
+            t_ns, self.model_name, state.legs, state.leg_rates, state.effort, state.roll, state.yaw,
+            state.roll_rate, state.yaw_rate, state.pitch, state.pitch_rate).encode())
+        bag.write(self.imu_topic, t_ns, imu.encode())
+        if state.position is not None and state.linear_velocity is not None:
+            bag.write(self.truth_topic, t_ns, conversions.ground_truth(
+                t_ns, state.position, state.roll, state.pitch, state.yaw, state.linear_velocity,
+                omega).encode())
+        if self.odom_limiter.accept(t_ns):
+            bag.write(self.odom_topic, t_ns, estimator_configure.message(
+                t_ns, est, imu.angular_velocity, odom_params["odom_frame"],
+                odom_params["base_frame"]).encode())
+            if second is not None and second_est is not None:
+                bag.write(second[0], t_ns, estimator_configure.message(
+                    t_ns, second_est, imu.angular_velocity, odom_params["odom_frame"],
+                    odom_params["base_frame"]).encode())
+        bag.write(self.command_topic, t_ns, conversions.leg_command(t_ns, torques).encode())
+        bag.write(self.reference_topic, t_ns, conversions.leg_reference(
+            t_ns, reference_position, reference_velocity).encode())
+
+    def result(self, wall: float, stopped: str | None, peak_friction_ratio: float,
+               friction_warnings: int) -> RunResult:
+        return _result(self.config, self.columns[:self.filled], self.has_position, wall, stopped,
+                       peak_friction_ratio, friction_warnings)
 
 
 def _planar(estimate: OdometryState | RollingState) -> tuple[float, float]:
