@@ -153,18 +153,33 @@ class _Piece:
             self._pending += len(data) + MESSAGE_RECORD_OVERHEAD
 
     def write_rows(self, batch: list[TopicRows]) -> None:
-        channels = []
-        for entry in batch:
-            already = self.span.counts.get(entry.topic, 0)
-            channels.append(bulk.ChannelRows(
-                self.channels[entry.topic], entry.sample, entry.log_time_ns,
-                np.arange(already, already + len(entry.rows), dtype=np.int64), entry.rows))
+        channels = [bulk.ChannelRows(self.channels[entry.topic], entry.sample, entry.log_time_ns,
+                                     sequence, entry.rows)
+                    for entry, sequence in zip(batch, self._sequences(batch), strict=True)]
         bulk.add_messages(self.writer, self.chunk_size, channels)
         for entry in batch:
             if len(entry.rows):
                 self.span.add_many(entry.topic, len(entry.rows), int(entry.log_time_ns.min()),
                                    int(entry.log_time_ns.max()))
         self._written, self._pending = self.file.tell(), 0
+
+    def _sequences(self, batch: list[TopicRows]) -> list[NDArray[np.int64]]:
+        """Each message's sequence number on its topic (as :meth:`write` numbers them): a
+        topic's messages may come in several entries (one per message size), numbered together
+        in the batch's order."""
+        entries: dict[str, list[int]] = {}
+        for k, entry in enumerate(batch):
+            entries.setdefault(entry.topic, []).append(k)
+        sequences: list[NDArray[np.int64]] = [np.empty(0, np.int64)] * len(batch)
+        for topic, ks in entries.items():
+            samples = np.concatenate([batch[k].sample for k in ks])
+            rank = np.empty(len(samples), np.int64)
+            rank[np.argsort(samples, kind="stable")] = np.arange(len(samples))
+            rank += self.span.counts.get(topic, 0)
+            for k, part in zip(ks, np.split(rank, np.cumsum([len(batch[k].sample) for k in ks])[:-1]),
+                               strict=True):
+                sequences[k] = part
+        return sequences
 
     def close(self, topics: Mapping[str, _Topic]) -> None:
         self.writer.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(

@@ -277,3 +277,30 @@ def test_many_messages_at_once_make_the_bag_of_one_at_a_time(tmp_path: Path, spl
         if a.is_file():
             assert a.read_bytes() == b.read_bytes(), a.name
     assert len(list(BagReader(paths[1]).messages([names.JOINT_COMMANDS]))) == count - 1
+
+
+def test_a_topic_in_rows_of_several_sizes_is_numbered_in_sample_order(tmp_path: Path) -> None:
+    """write_rows with one topic split by message size (as a live recorder batches what
+    arrived): sequence numbers and order as one write() per message."""
+    sizes = [8, 12, 8, 8, 16, 12, 8]
+    data = [bytes([k]) * size for k, size in enumerate(sizes)]
+    topic = names.DIAGNOSTICS
+    batch = []
+    for size in (12, 8, 16):
+        ks = [k for k, s in enumerate(sizes) if s == size]
+        rows = np.frombuffer(b"".join(data[k] for k in ks), np.uint8).reshape(len(ks), size)
+        batch.append(TopicRows(topic, np.array(ks, np.int64), np.array(ks, np.int64) + 1, rows))
+    paths = []
+    for how in ("one", "many"):
+        (tmp_path / how).mkdir()
+        path = tmp_path / how / "bag.mcap"  # the same name: the bag's metadata holds it
+        with BagWriter(path, chunk_size=40) as bag:
+            bag.add_topic(topic, names.TOPIC_TYPES[topic], TOPIC_QOS[topic])
+            bag.write(topic, 0, b"\0" * 4)
+            if how == "one":
+                for k, d in enumerate(data):
+                    bag.write(topic, k + 1, d)
+            else:
+                bag.write_rows(batch)
+        paths.append(path)
+    assert paths[0].read_bytes() == paths[1].read_bytes()
