@@ -80,6 +80,15 @@ def _records(channel: ChannelRows) -> NDArray[np.uint8]:
     return records
 
 
+def load_scatter() -> None:
+    """Import and load (from numba's cache, or compile once per machine) the kernel that
+    :func:`add_messages` copies records with: a live recorder does it before its first flush,
+    not in it."""
+    from rrrobot_bags._scatter import scatter
+
+    scatter(np.zeros(0, np.uint8), np.zeros(0, np.int64), np.zeros((0, 1), np.uint8))
+
+
 def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows]) -> None:
     """Add every message of ``channels`` to ``writer`` (chunked, ``chunk_size`` as the writer
     was made with), in the order of their ``sample`` and, within a sample, of ``channels``:

@@ -20,6 +20,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
@@ -352,6 +353,15 @@ class LaunchOutcome:
     """Wall time (``time.time()``) the monitor received the first state: sim time started."""
 
 
+def start_loading_bulk_writer() -> None:
+    """Load the bag's bulk writer's numba kernel (:func:`rrrobot_bags.bulk.load_scatter`) in a
+    daemon thread while the stack comes up, not in the recorder's first flush. (The composed
+    simulator loads its own kernel the same way: :class:`rrrobot_sim.simulation.Simulation`.)"""
+    from rrrobot_bags.bulk import load_scatter
+
+    threading.Thread(target=load_scatter, name="load_scatter", daemon=True).start()
+
+
 def launch(
     config: RunConfig,
     *,
@@ -372,6 +382,8 @@ def launch(
     that method and otherwise the same parameters, publishing on ``names.SECOND_ODOM``.
     ``processes`` runs every node as its own process instead of composing them in this one.
     """
+    if bag is not None:
+        start_loading_bulk_writer()
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from rclpy.task import Future
@@ -426,8 +438,8 @@ def launch(
                         drain(executor, monitor.recorder, host.drain_quiet)
                     break
                 now = time.monotonic()
-                if bag is not None and now - last_flush >= FLUSH_PERIOD:
-                    bag.flush()  # after a SIGKILL every complete chunk is on disk
+                if monitor.recorder is not None and now - last_flush >= FLUSH_PERIOD:
+                    monitor.recorder.flush()  # after a SIGKILL every complete chunk is on disk
                     last_flush = now
                 if progress is not None and duration:
                     progress(monitor.data.latest_ns / NANOSECONDS, duration)
@@ -454,6 +466,8 @@ def launch(
             signal.signal(signal.SIGINT, previous[0])
             signal.signal(signal.SIGTERM, previous[1])
             monitor.close()  # what the nodes publish on their way out is not part of the run
+            if monitor.recorder is not None and monitor.recorder.failure is not None:
+                reason = f"recording stopped: {monitor.recorder.failure}"
             exit_codes = host.stop()
             executor.shutdown()
             monitor.node.destroy_node()

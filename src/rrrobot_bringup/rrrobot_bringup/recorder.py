@@ -16,9 +16,11 @@ import struct
 from collections.abc import Callable, Iterable
 from typing import Any
 
+import numpy as np
 from rclpy.node import Node
 
 from rrrobot_bags import BagError, BagWriter
+from rrrobot_bags.writer import TopicRows
 from rrrobot_msgs_py import names
 from rrrobot_msgs_py.qos import TOPIC_QOS, QosSpec
 from rrrobot_msgs_py.ros import add_local_reader, message_class, qos_profile, remove_local_reader
@@ -116,6 +118,8 @@ class Recorder:
         """The write error that ended recording (a callback must not raise it: rclpy would
         log a traceback), for the spinning loop to raise."""
         self._last: dict[str, bytes] = {}
+        self._buffered: list[tuple[str, int, bytes]] = []
+        """Messages taken since the last :meth:`flush`, in arrival order."""
         self._announce = announce
         self.bag = bag
         self.received: dict[str, int] = {}
@@ -148,10 +152,41 @@ class Recorder:
             self.node.get_logger().info(f"recording {topic} [{type_name}]")
 
     def close(self) -> None:
-        """Stop taking samples from this process's publishers."""
+        """Stop taking samples from this process's publishers; write what is buffered."""
         for topic, reader in self._local_readers:
             remove_local_reader(topic, reader)
         self._local_readers.clear()
+        self.write_buffered()
+
+    def flush(self) -> None:
+        """Write what is buffered and flush the bag: after a SIGKILL everything older is on
+        disk. A write error is kept in :attr:`failure`."""
+        self.write_buffered()
+        if self.failure is None:
+            try:
+                self.bag.flush()
+            except BagError as exc:
+                self.failure = exc
+
+    def write_buffered(self) -> None:
+        """Write the messages taken since the last call, in one :meth:`BagWriter.write_rows`
+        (a topic's messages grouped by size): the bag of one ``write`` per message in arrival
+        order, without its few microseconds of Python per message in the step loop."""
+        buffered, self._buffered = self._buffered, []
+        if not buffered or self.failure is not None:
+            return
+        groups: dict[tuple[str, int], list[int]] = {}
+        for k, (topic, _, data) in enumerate(buffered):
+            groups.setdefault((topic, len(data)), []).append(k)
+        batch = []
+        for (topic, size), ks in groups.items():
+            rows = np.frombuffer(b"".join([buffered[k][2] for k in ks]), np.uint8).reshape(len(ks), size)
+            batch.append(TopicRows(topic, np.array(ks, np.int64),
+                                   np.array([buffered[k][1] for k in ks], np.int64), rows))
+        try:
+            self.bag.write_rows(batch)
+        except BagError as exc:  # disk full: the caller stops and says so, once
+            self.failure = exc
 
     def discover(self) -> None:
         """Subscribe to pending topics that have appeared in the graph."""
@@ -181,11 +216,7 @@ class Recorder:
         if type_name in _STAMP_FIRST and self._last.get(topic) == data:
             self.resends[topic] = self.resends.get(topic, 0) + 1
         elif self.failure is None and (self.end_ns is None or log_time <= self.end_ns):
-            try:
-                self.bag.write(topic, log_time, data)
-            except BagError as exc:  # disk full: the caller stops and says so, once
-                self.failure = exc
-                return
+            self._buffered.append((topic, log_time, data))
             self.received[topic] += 1
             if type_name in _STAMP_FIRST:
                 self._last[topic] = data
@@ -242,7 +273,7 @@ def record(bag: BagWriter, topics: list[str], *, namespace: str = "", duration: 
                 raise recorder.failure
             now = time.monotonic()
             if now - last_flush >= FLUSH_PERIOD:
-                bag.flush()
+                recorder.flush()
                 last_flush = now
             if now - last_discover >= 0.5:
                 recorder.discover()
@@ -250,6 +281,9 @@ def record(bag: BagWriter, topics: list[str], *, namespace: str = "", duration: 
             if end_ns is not None and recorder.sim_now_ns >= end_ns:
                 break
         drain(executor, recorder)
+        recorder.write_buffered()
+        if recorder.failure is not None:
+            raise recorder.failure
         return dict(recorder.received)
     finally:
         executor.shutdown()
