@@ -57,9 +57,10 @@ def leg_drive(values: Mapping[str, Any]) -> LegDrive:
     return LegDrive(**{field: float(values[name]) for name, field in DRIVE_PARAMETERS.items()})
 
 
-def simulation(values: Mapping[str, Any], initial_legs: tuple[float, float]) -> Simulation:
+def simulation(values: Mapping[str, Any], initial_legs: tuple[float, float], *,
+               wait_for_kernel: bool = True) -> Simulation:
     return Simulation(model(values), physics_rate=values["physics_rate"], drive=leg_drive(values),
-                      initial_legs=initial_legs)
+                      initial_legs=initial_legs, wait_for_kernel=wait_for_kernel)
 
 
 def imu_message(sensor: ImuSensor, state: SimulationState) -> ImuMsg:

@@ -8,6 +8,7 @@ nanoseconds so that stamps derived from it never drift.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -97,6 +98,36 @@ class SimulationState:
                                              self.yaw_rate)
 
 
+_compiled_rk4: Any = None
+"""``rrrobot_sim.kernels.rk4_steps`` once :func:`load_compiled_rk4` has loaded it."""
+_loader: threading.Thread | None = None
+
+
+def load_compiled_rk4() -> Any:
+    """The compiled RK4 of every model (``rrrobot_sim.kernels.rk4_steps``), imported and
+    loaded by numba (from its cache, or compiled once per machine): zero steps of the yaw
+    model, whose signature is every model's. Thread-safe (Python's import lock, numba's
+    compile lock)."""
+    global _compiled_rk4
+    if _compiled_rk4 is None:
+        from rrrobot_sim.kernels import rk4_steps
+
+        rk4_steps(MODEL_INDEX["yaw"], np.zeros(6), 0.0, 0.0, 1.0, 0, 1.0, 1.0, 0.0, 0.0, 1.0,
+                  np.zeros(6))
+        _compiled_rk4 = rk4_steps
+    return _compiled_rk4
+
+
+def start_loading_compiled_rk4() -> None:
+    """:func:`load_compiled_rk4` in a daemon thread (once per process): numba's import and
+    cache load (0.8 s on a quiet machine, up to 2 s on a loaded one) then overlap the caller's
+    start-up instead of adding to it."""
+    global _loader
+    if _loader is None and _compiled_rk4 is None:
+        _loader = threading.Thread(target=load_compiled_rk4, name="load_compiled_rk4", daemon=True)
+        _loader.start()
+
+
 MAX_ANGLE_PER_STEP = 0.02
 """Largest angle any coordinate may turn in one RK4 step, rad. Normal runs stay far below it
 at ``physics_rate`` (about 3 mrad per ms); faster motion is split into shorter steps, so RK4
@@ -132,6 +163,11 @@ class Simulation:
     initial_legs:
         (phi1, phi2) at rest at t = 0, rad. Body attitude starts at zero (the rolling model:
         pitch at its static equilibrium, see :meth:`RollingModel.rest_state`).
+    wait_for_kernel:
+        A compiled model's kernel is loaded now (True), or in a thread while the holds run on
+        the Python model until it is ready (False: a node's start-up does not wait for numba;
+        the two agree to the last bit, src/rrrobot_sim/test/test_kernels.py, so when the
+        switch happens does not change a run).
     """
 
     def __init__(
@@ -141,6 +177,7 @@ class Simulation:
         physics_rate: float = SIMULATOR["physics_rate"].default,
         drive: LegDrive | None = None,
         initial_legs: tuple[float, float] = (0.0, 0.0),
+        wait_for_kernel: bool = True,
     ) -> None:
         _check_rate(physics_rate)
         if not all(math.isfinite(a) for a in initial_legs) or len(initial_legs) != 2:
@@ -150,6 +187,7 @@ class Simulation:
         self.drive = drive or LegDrive()
         self.initial_legs = (float(initial_legs[0]), float(initial_legs[1]))
         self._kernel: Any = None
+        self.wait_for_kernel = wait_for_kernel
         self.reset()
         if model.compiled:
             self._load_kernel()
@@ -177,13 +215,12 @@ class Simulation:
             self.drive = drive
 
     def _load_kernel(self) -> None:
-        """Import the compiled RK4 and have numba load it now (from its cache, or compiling it
-        once per machine), not in the first step: zero steps on a copy of the state."""
-        from rrrobot_sim.kernels import rk4_steps
-
-        self._kernel = rk4_steps
-        rk4_steps(MODEL_INDEX[self.model.name], np.array(self._x, dtype=np.float64), 0.0, 0.0, 1.0, 0,
-                  1.0, 1.0, 0.0, 0.0, 1.0, self.model.kernel_parameters)
+        """The compiled RK4, loaded now (:func:`load_compiled_rk4`, not in the first step), or
+        starting to load in a thread."""
+        if self.wait_for_kernel:
+            self._kernel = load_compiled_rk4()
+        else:
+            start_loading_compiled_rk4()
 
     def reset(self, *, keep_time: bool = False) -> None:
         """Back to rest at the initial pose; time restarts at zero unless ``keep_time``."""
@@ -283,7 +320,9 @@ class Simulation:
             drive = (d.torque_limit, d.max_speed, d.damping, d.coulomb,
                      d.smoothing_speed(h, self.model.parameters.leg_inertia))
             x: Sequence[float]
-            if self.model.compiled:
+            if self.model.compiled and self._kernel is None:
+                self._kernel = _compiled_rk4  # still None while it loads
+            if self.model.compiled and self._kernel is not None:
                 array = np.array(self._x, dtype=np.float64)
                 delivered1, delivered2 = self._kernel(MODEL_INDEX[self.model.name], array, command[0],
                                                       command[1], h, steps, *drive,

@@ -92,7 +92,8 @@ class SimulatorNode(Node):
         self.match_stable = match_stable
         self.params = ParameterBinder(self, SIMULATOR, self._on_parameters, sim_time=self.SIM_TIME)
         v = self.params.values
-        self.sim = configure.simulation(v, self._initial_legs(v))
+        # numba's kernel loads in a thread, the Python model stepping until it is ready.
+        self.sim = configure.simulation(v, self._initial_legs(v), wait_for_kernel=False)
         self.imu = ImuSensor.from_values(v)
         self.diagnostics = Diagnostics(self, "rrrobot_sim")
         # Lockstep may wait for a slow reader (that is what makes recording lossless); a
