@@ -14,6 +14,7 @@ complement on the body block with plain float arithmetic, the integrator's hot p
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -92,8 +93,14 @@ class Model:
         self.compiled = compiled
         """Whether :class:`rrrobot_sim.simulation.Simulation` steps with the compiled kernel
         (``_generated_dynamics_numba``, the same equations) or with :attr:`rk4_steps`."""
-        self.kernel_parameters = _compiled_parameters(name, *self._mass_args, *damping)
-        """The ``parameters`` array of the compiled kernels (rrrobot_sim.kernels)."""
+        self._damping = damping
+
+    @functools.cached_property
+    def kernel_parameters(self) -> FloatArray:
+        """The ``parameters`` array of the compiled kernels (rrrobot_sim.kernels), made at
+        first use: its generated module imports numba, which a simulator stepping on the
+        Python model while the kernel loads must not wait for."""
+        return _compiled_parameters(self.name, *self._mass_args, *self._damping)
 
     # -- matrix form, for analysis and tests -------------------------------------------------
 
