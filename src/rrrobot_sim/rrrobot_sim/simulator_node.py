@@ -172,8 +172,9 @@ class SimulatorNode(Node):
         return conversions.joint_state(s.time_ns, self.sim.model.name, s.legs, s.leg_rates, s.effort,
                                        s.roll, s.yaw, s.roll_rate, s.yaw_rate, s.pitch, s.pitch_rate).encode()
 
-    def _publish_state(self) -> None:
-        s = self.sim.state
+    def _publish_state(self, state: SimulationState | None = None) -> None:
+        """Publish ``state`` (the one the last hold returned), else the simulation's now."""
+        s = self.sim.state if state is None else state
         t = s.time_ns
         # joint_states first: it is what the controller answers, the lockstep critical path.
         self._state_pub.publish(self._joint_states(s), t)
@@ -183,7 +184,7 @@ class SimulatorNode(Node):
         if self._truth_pub is not None and s.position is not None and s.linear_velocity is not None:
             self._truth_pub.publish(conversions.ground_truth(
                 t, s.position, s.roll, s.pitch, s.yaw, s.linear_velocity, s.angular_velocity).encode(), t)
-            self._report_contact()
+            self._report_contact(s)
         if self.lockstep_mode:
             self.lockstep.published(t, time.monotonic())
 
@@ -212,9 +213,10 @@ class SimulatorNode(Node):
             self._matched_since = None
             self._publish_state()
 
-    def _report_contact(self) -> None:
-        """The rolling model's assumptions: a periodic report, a warning per friction episode."""
-        s, watch = self.sim.state, self.sim.contact_watch
+    def _report_contact(self, s: SimulationState) -> None:
+        """The rolling model's assumptions at ``s``: a periodic report, a warning per friction
+        episode."""
+        watch = self.sim.contact_watch
         if s.contact is None or watch is None:
             return
         c = s.contact
@@ -240,7 +242,7 @@ class SimulatorNode(Node):
 
     def _step(self, torques: tuple[float, float]) -> None:
         try:
-            self.sim.advance(torques, self.step_ns)
+            state = self.sim.advance(torques, self.step_ns)
         except AssumptionError as exc:
             # The model no longer describes the robot: report it and end the run.
             self.diagnostics.report(DiagnosticStatusMsg.ERROR, "model assumption", str(exc),
@@ -253,9 +255,9 @@ class SimulatorNode(Node):
                                     f"{exc}; reset to rest at the initial pose, time runs on",
                                     self.sim.state.time_ns)
             self.sim.reset(keep_time=True)
-            self.sim.advance((0.0, 0.0), self.step_ns)
+            state = self.sim.advance((0.0, 0.0), self.step_ns)
         self.steps += 1
-        self._publish_state()
+        self._publish_state(state)
 
     # -- commands in ----------------------------------------------------------------------------
 
