@@ -59,7 +59,7 @@ def instrument(timers: ExclusiveTimers) -> None:
 
     Simulation.advance = timers.wrap("physics (Simulation.advance)", Simulation.advance)  # type: ignore[method-assign]
     ros.RawPublisher.publish = timers.wrap("DDS writes (publish)", ros.RawPublisher.publish)  # type: ignore[method-assign]
-    BagWriter.write = timers.wrap("bag writes", BagWriter.write)  # type: ignore[method-assign]
+    BagWriter.write_rows = timers.wrap("bag writes (write_rows per flush)", BagWriter.write_rows)  # type: ignore[method-assign]
     for cls in (messages.JointStateMsg, messages.ImuMsg, messages.OdometryMsg, messages.ClockMsg,
                 messages.MarkerArrayMsg):
         cls.encode = timers.wrap("CDR encode", cls.encode)  # type: ignore[method-assign]
