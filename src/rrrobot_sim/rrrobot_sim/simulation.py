@@ -120,8 +120,8 @@ def load_compiled_rk4() -> Any:
 
 def start_loading_compiled_rk4() -> None:
     """:func:`load_compiled_rk4` in a daemon thread (once per process): numba's import and
-    cache load (0.8 s on a quiet machine, up to 2 s on a loaded one) then overlap the caller's
-    start-up instead of adding to it."""
+    cache load (0.8 s on a quiet machine, up to 2 s on a loaded one) do not stop the caller,
+    though they share its interpreter (the import holds the GIL)."""
     global _loader
     if _loader is None and _compiled_rk4 is None:
         _loader = threading.Thread(target=load_compiled_rk4, name="load_compiled_rk4", daemon=True)
@@ -164,10 +164,11 @@ class Simulation:
         (phi1, phi2) at rest at t = 0, rad. Body attitude starts at zero (the rolling model:
         pitch at its static equilibrium, see :meth:`RollingModel.rest_state`).
     wait_for_kernel:
-        A compiled model's kernel is loaded now (True), or in a thread while the holds run on
-        the Python model until it is ready (False: a node's start-up does not wait for numba;
-        the two agree to the last bit, src/rrrobot_sim/test/test_kernels.py, so when the
-        switch happens does not change a run).
+        A compiled model's kernel is loaded now (True), or the holds run on the Python model
+        until someone has loaded it (False; :func:`start_loading_compiled_rk4`: the simulator
+        node does once a run is long enough to repay numba's load). The two agree to the last
+        bit (src/rrrobot_sim/test/test_kernels.py), so when the switch happens does not
+        change a run.
     """
 
     def __init__(
@@ -215,12 +216,9 @@ class Simulation:
             self.drive = drive
 
     def _load_kernel(self) -> None:
-        """The compiled RK4, loaded now (:func:`load_compiled_rk4`, not in the first step), or
-        starting to load in a thread."""
+        """The compiled RK4, loaded now (:func:`load_compiled_rk4`), not in the first step."""
         if self.wait_for_kernel:
             self._kernel = load_compiled_rk4()
-        else:
-            start_loading_compiled_rk4()
 
     def reset(self, *, keep_time: bool = False) -> None:
         """Back to rest at the initial pose; time restarts at zero unless ``keep_time``."""

@@ -63,6 +63,7 @@ from rrrobot_sim.simulation import (
     CommandError,
     DivergenceError,
     SimulationState,
+    start_loading_compiled_rk4,
 )
 from rrrobot_sim.stepping import CommandWatchdog, Lockstep, LoopStatistics, command_torques
 
@@ -75,6 +76,12 @@ MATCH_STABLE = 0.25
 MATCH_WAIT = 2.0
 """Wall seconds lockstep waits, when time starts, for DDS to match every discovered reader
 before it publishes the first state anyway."""
+COMPILED_AFTER = 12_000
+"""Steps (60 s of sim time at 200 Hz) after which the simulator loads numba's compiled RK4 in a
+thread and steps with it once it is ready; before, it steps on the Python model (the same
+bits). Measured on the composed lockstep run (README, Speed): the load costs 0.8-1.5 s of CPU,
+held the GIL against the loop (a 20 s run took 4.0-4.4 s instead of 2.5), and the compiled
+hold saves about 60 us a step, so it repays itself after about that many steps."""
 CONTACT_REPORT_PERIOD_NS = NANOSECONDS
 """Sim time between the rolling model's contact reports on /diagnostics."""
 
@@ -92,7 +99,7 @@ class SimulatorNode(Node):
         self.match_stable = match_stable
         self.params = ParameterBinder(self, SIMULATOR, self._on_parameters, sim_time=self.SIM_TIME)
         v = self.params.values
-        # numba's kernel loads in a thread, the Python model stepping until it is ready.
+        # The Python model steps until the run is long enough for numba's kernel (COMPILED_AFTER).
         self.sim = configure.simulation(v, self._initial_legs(v), wait_for_kernel=False)
         self.imu = ImuSensor.from_values(v)
         self.diagnostics = Diagnostics(self, "rrrobot_sim")
@@ -257,6 +264,8 @@ class SimulatorNode(Node):
             self.sim.reset(keep_time=True)
             state = self.sim.advance((0.0, 0.0), self.step_ns)
         self.steps += 1
+        if self.steps == COMPILED_AFTER:
+            start_loading_compiled_rk4()
         self._publish_state(state)
 
     # -- commands in ----------------------------------------------------------------------------

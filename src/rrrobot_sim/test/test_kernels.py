@@ -36,19 +36,18 @@ def test_the_compiled_step_is_the_python_step(name: str) -> None:
 
 
 def test_a_simulation_steps_on_python_until_its_kernel_has_loaded(monkeypatch: pytest.MonkeyPatch) -> None:
-    """wait_for_kernel=False (the simulator node): the holds before the kernel is ready run on
+    """wait_for_kernel=False (the simulator node): the holds before the kernel is loaded run on
     the Python model, those after on the kernel; the states are those of a compiled run."""
     from rrrobot_sim import simulation
 
     kernel = simulation.load_compiled_rk4()
     reference = Simulation(model("roll_yaw", True), drive=DRIVE, initial_legs=(0.2, 1.4))
     monkeypatch.setattr(simulation, "_compiled_rk4", None)
-    monkeypatch.setattr(simulation, "_loader", object())  # as if a thread were still loading it
     sim = Simulation(model("roll_yaw", True), drive=DRIVE, initial_legs=(0.2, 1.4), wait_for_kernel=False)
     for k in range(40):
         if k == 20:
             assert sim._kernel is None
-            monkeypatch.setattr(simulation, "_compiled_rk4", kernel)  # the thread is done
+            monkeypatch.setattr(simulation, "_compiled_rk4", kernel)  # as a loading thread leaves it
         torques = (0.9 * math.sin(0.05 * k), -0.7 * math.cos(0.031 * k))
         assert sim.advance(torques, 5_000_000) == reference.advance(torques, 5_000_000), k
     assert sim._kernel is kernel
