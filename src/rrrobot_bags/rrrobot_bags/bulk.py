@@ -80,13 +80,23 @@ def _records(channel: ChannelRows) -> NDArray[np.uint8]:
     return records
 
 
-def load_scatter() -> None:
-    """Import and load (from numba's cache, or compile once per machine) the kernel that
-    :func:`add_messages` copies records with: a live recorder does it before its first flush,
-    not in it."""
-    from rrrobot_bags._scatter import scatter
+COMPILED_SCATTER_FROM = 20_000
+"""Rows from which a channel's records are copied by numba's loop (rrrobot_bags._scatter),
+below by Python's: a live recorder's half-second batch (about 100 rows a channel) costs it
+0.1 ms, where importing and loading numba would cost 0.8-1.5 s of CPU; a whole run's
+channels (20,000 rows per 100 s at 200 Hz) repay the load."""
 
-    scatter(np.zeros(0, np.uint8), np.zeros(0, np.int64), np.zeros((0, 1), np.uint8))
+
+def _scatter_rows(buffer: NDArray[np.uint8], starts: NDArray[np.int64], records: NDArray[np.uint8]) -> None:
+    """Copy ``records[i]`` to ``buffer[starts[i]:]`` for every row i."""
+    if len(records) >= COMPILED_SCATTER_FROM:
+        from rrrobot_bags._scatter import scatter  # numba: only large batches pay for its import
+
+        scatter(buffer, starts, records)
+        return
+    size = records.shape[1]
+    for start, record in zip(starts.tolist(), records, strict=True):
+        buffer[start:start + size] = record
 
 
 def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows]) -> None:
@@ -106,12 +116,10 @@ def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows
     buffer = np.empty(int(ends[-1]), dtype=np.uint8)
     start_of = np.empty(len(order), np.int64)
     start_of[order] = starts_in_order
-    from rrrobot_bags._scatter import scatter  # numba: only bulk writers pay for its import
-
     first = 0
     for channel in channels:
         count = len(channel.rows)
-        scatter(buffer, start_of[first:first + count], _records(channel))
+        _scatter_rows(buffer, start_of[first:first + count], _records(channel))
         first += count
     channel_ids = np.array([c.channel_id for c in channels])[which[order]]
     log_times = np.concatenate([c.log_time_ns for c in channels])[order]

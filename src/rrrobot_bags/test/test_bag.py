@@ -304,3 +304,21 @@ def test_a_topic_in_rows_of_several_sizes_is_numbered_in_sample_order(tmp_path: 
                 bag.write_rows(batch)
         paths.append(path)
     assert paths[0].read_bytes() == paths[1].read_bytes()
+
+
+def test_records_are_copied_alike_by_python_and_by_numba() -> None:
+    from rrrobot_bags import bulk
+
+    rng = np.random.default_rng(3)
+    records = rng.integers(0, 256, size=(50, 7), dtype=np.uint8)
+    starts = np.arange(50, dtype=np.int64)[::-1] * 7 + 3
+    copies = []
+    for limit in (1, bulk.COMPILED_SCATTER_FROM):
+        buffer = np.zeros(360, np.uint8)
+        bulk.COMPILED_SCATTER_FROM, saved = limit, bulk.COMPILED_SCATTER_FROM
+        try:
+            bulk._scatter_rows(buffer, starts, records)
+        finally:
+            bulk.COMPILED_SCATTER_FROM = saved
+        copies.append(buffer)
+    assert (copies[0] == copies[1]).all() and copies[0][3:10].tolist() == records[-1].tolist()

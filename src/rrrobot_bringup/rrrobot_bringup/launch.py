@@ -20,7 +20,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
@@ -353,15 +352,6 @@ class LaunchOutcome:
     """Wall time (``time.time()``) the monitor received the first state: sim time started."""
 
 
-def start_loading_bulk_writer() -> None:
-    """Load the bag's bulk writer's numba kernel (:func:`rrrobot_bags.bulk.load_scatter`) in a
-    daemon thread while the stack comes up, not in the recorder's first flush. (The composed
-    simulator loads its own kernel the same way: :class:`rrrobot_sim.simulation.Simulation`.)"""
-    from rrrobot_bags.bulk import load_scatter
-
-    threading.Thread(target=load_scatter, name="load_scatter", daemon=True).start()
-
-
 def launch(
     config: RunConfig,
     *,
@@ -382,8 +372,6 @@ def launch(
     that method and otherwise the same parameters, publishing on ``names.SECOND_ODOM``.
     ``processes`` runs every node as its own process instead of composing them in this one.
     """
-    if bag is not None:
-        start_loading_bulk_writer()
     import rclpy
     from rclpy.signals import SignalHandlerOptions
     from rclpy.task import Future
