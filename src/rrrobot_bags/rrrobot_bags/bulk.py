@@ -80,6 +80,25 @@ def _records(channel: ChannelRows) -> NDArray[np.uint8]:
     return records
 
 
+COMPILED_SCATTER_FROM = 20_000
+"""Rows from which a channel's records are copied by numba's loop (rrrobot_bags._scatter),
+below by Python's: a live recorder's half-second batch (about 100 rows a channel) costs it
+0.1 ms, where importing and loading numba would cost 0.8-1.5 s of CPU; a whole run's
+channels (20,000 rows per 100 s at 200 Hz) repay the load."""
+
+
+def _scatter_rows(buffer: NDArray[np.uint8], starts: NDArray[np.int64], records: NDArray[np.uint8]) -> None:
+    """Copy ``records[i]`` to ``buffer[starts[i]:]`` for every row i."""
+    if len(records) >= COMPILED_SCATTER_FROM:
+        from rrrobot_bags._scatter import scatter  # numba: only large batches pay for its import
+
+        scatter(buffer, starts, records)
+        return
+    size = records.shape[1]
+    for start, record in zip(starts.tolist(), records, strict=True):
+        buffer[start:start + size] = record
+
+
 def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows]) -> None:
     """Add every message of ``channels`` to ``writer`` (chunked, ``chunk_size`` as the writer
     was made with), in the order of their ``sample`` and, within a sample, of ``channels``:
@@ -97,12 +116,10 @@ def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows
     buffer = np.empty(int(ends[-1]), dtype=np.uint8)
     start_of = np.empty(len(order), np.int64)
     start_of[order] = starts_in_order
-    from rrrobot_bags._scatter import scatter  # numba: only bulk writers pay for its import
-
     first = 0
     for channel in channels:
         count = len(channel.rows)
-        scatter(buffer, start_of[first:first + count], _records(channel))
+        _scatter_rows(buffer, start_of[first:first + count], _records(channel))
         first += count
     channel_ids = np.array([c.channel_id for c in channels])[which[order]]
     log_times = np.concatenate([c.log_time_ns for c in channels])[order]

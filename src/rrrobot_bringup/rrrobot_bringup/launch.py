@@ -437,8 +437,8 @@ def launch(
                         drain(executor, monitor.recorder, host.drain_quiet)
                     break
                 now = time.monotonic()
-                if bag is not None and now - last_flush >= FLUSH_PERIOD:
-                    bag.flush()  # after a SIGKILL every complete chunk is on disk
+                if monitor.recorder is not None and now - last_flush >= FLUSH_PERIOD:
+                    monitor.recorder.flush()  # after a SIGKILL every complete chunk is on disk
                     last_flush = now
                 if progress is not None and duration:
                     progress(monitor.data.latest_ns / NANOSECONDS, duration)
@@ -465,6 +465,8 @@ def launch(
             signal.signal(signal.SIGINT, previous[0])
             signal.signal(signal.SIGTERM, previous[1])
             monitor.close()  # what the nodes publish on their way out is not part of the run
+            if monitor.recorder is not None and monitor.recorder.failure is not None:
+                reason = f"recording stopped: {monitor.recorder.failure}"
             exit_codes = host.stop()
             executor.shutdown()
             monitor.node.destroy_node()

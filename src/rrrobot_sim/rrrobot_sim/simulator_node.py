@@ -63,6 +63,7 @@ from rrrobot_sim.simulation import (
     CommandError,
     DivergenceError,
     SimulationState,
+    start_loading_compiled_rk4,
 )
 from rrrobot_sim.stepping import CommandWatchdog, Lockstep, LoopStatistics, command_torques
 
@@ -75,6 +76,12 @@ MATCH_STABLE = 0.25
 MATCH_WAIT = 2.0
 """Wall seconds lockstep waits, when time starts, for DDS to match every discovered reader
 before it publishes the first state anyway."""
+COMPILED_AFTER = 12_000
+"""Steps (60 s of sim time at 200 Hz) after which the simulator loads numba's compiled RK4 in a
+thread and steps with it once it is ready; before, it steps on the Python model (the same
+bits). Measured on the composed lockstep run (README, Speed): the load costs 0.8-1.5 s of CPU,
+held the GIL against the loop (a 20 s run took 4.0-4.4 s instead of 2.5), and the compiled
+hold saves about 60 us a step, so it repays itself after about that many steps."""
 CONTACT_REPORT_PERIOD_NS = NANOSECONDS
 """Sim time between the rolling model's contact reports on /diagnostics."""
 
@@ -92,7 +99,8 @@ class SimulatorNode(Node):
         self.match_stable = match_stable
         self.params = ParameterBinder(self, SIMULATOR, self._on_parameters, sim_time=self.SIM_TIME)
         v = self.params.values
-        self.sim = configure.simulation(v, self._initial_legs(v))
+        # The Python model steps until the run is long enough for numba's kernel (COMPILED_AFTER).
+        self.sim = configure.simulation(v, self._initial_legs(v), wait_for_kernel=False)
         self.imu = ImuSensor.from_values(v)
         self.diagnostics = Diagnostics(self, "rrrobot_sim")
         # Lockstep may wait for a slow reader (that is what makes recording lossless); a
@@ -171,8 +179,9 @@ class SimulatorNode(Node):
         return conversions.joint_state(s.time_ns, self.sim.model.name, s.legs, s.leg_rates, s.effort,
                                        s.roll, s.yaw, s.roll_rate, s.yaw_rate, s.pitch, s.pitch_rate).encode()
 
-    def _publish_state(self) -> None:
-        s = self.sim.state
+    def _publish_state(self, state: SimulationState | None = None) -> None:
+        """Publish ``state`` (the one the last hold returned), else the simulation's now."""
+        s = self.sim.state if state is None else state
         t = s.time_ns
         # joint_states first: it is what the controller answers, the lockstep critical path.
         self._state_pub.publish(self._joint_states(s), t)
@@ -182,7 +191,7 @@ class SimulatorNode(Node):
         if self._truth_pub is not None and s.position is not None and s.linear_velocity is not None:
             self._truth_pub.publish(conversions.ground_truth(
                 t, s.position, s.roll, s.pitch, s.yaw, s.linear_velocity, s.angular_velocity).encode(), t)
-            self._report_contact()
+            self._report_contact(s)
         if self.lockstep_mode:
             self.lockstep.published(t, time.monotonic())
 
@@ -211,9 +220,10 @@ class SimulatorNode(Node):
             self._matched_since = None
             self._publish_state()
 
-    def _report_contact(self) -> None:
-        """The rolling model's assumptions: a periodic report, a warning per friction episode."""
-        s, watch = self.sim.state, self.sim.contact_watch
+    def _report_contact(self, s: SimulationState) -> None:
+        """The rolling model's assumptions at ``s``: a periodic report, a warning per friction
+        episode."""
+        watch = self.sim.contact_watch
         if s.contact is None or watch is None:
             return
         c = s.contact
@@ -239,7 +249,7 @@ class SimulatorNode(Node):
 
     def _step(self, torques: tuple[float, float]) -> None:
         try:
-            self.sim.advance(torques, self.step_ns)
+            state = self.sim.advance(torques, self.step_ns)
         except AssumptionError as exc:
             # The model no longer describes the robot: report it and end the run.
             self.diagnostics.report(DiagnosticStatusMsg.ERROR, "model assumption", str(exc),
@@ -252,9 +262,11 @@ class SimulatorNode(Node):
                                     f"{exc}; reset to rest at the initial pose, time runs on",
                                     self.sim.state.time_ns)
             self.sim.reset(keep_time=True)
-            self.sim.advance((0.0, 0.0), self.step_ns)
+            state = self.sim.advance((0.0, 0.0), self.step_ns)
         self.steps += 1
-        self._publish_state()
+        if self.steps == COMPILED_AFTER:
+            start_loading_compiled_rk4()
+        self._publish_state(state)
 
     # -- commands in ----------------------------------------------------------------------------
 
