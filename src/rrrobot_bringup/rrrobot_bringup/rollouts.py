@@ -125,15 +125,15 @@ def run_rollouts(rollouts: Sequence[Rollout], *, workers: int | None = None,
     count = os.cpu_count() or 1 if workers is None else workers
     if count < 1:
         raise ValueError(f"workers must be >= 1, got {count}")
-    count = min(count, len(rollouts))
-    if count == 1:
+    if count == 1 or len(rollouts) == 1:
         return _run_chunk(rollouts)
     first: list[RolloutResult] = []
     if count not in _POOLS:
         # One rollout here first: the workers are forked from this process and so start with
         # the compiled kernels loaded, instead of each loading them (about 0.5 s).
         first, rollouts = [run_rollout(rollouts[0])], rollouts[1:]
-    # Several chunks per worker, so that uneven rollouts still keep every worker busy.
+    # Several chunks per worker, so that uneven rollouts still keep every worker busy (a batch
+    # smaller than that is one rollout a chunk, on the same pool: one pool per worker count).
     chunks = _chunks(rollouts, 4 * count)
     return first + [result for chunk in _pool(count).map(_run_chunk, chunks) for result in chunk]
 

@@ -106,3 +106,12 @@ def test_bad_rollouts_are_refused_in_one_line() -> None:
         Rollout(config, 0.0)
     with pytest.raises(ValueError, match="workers must be >= 1"):
         run_rollouts([Rollout(config, 0.1)], workers=0)
+
+
+def test_a_smaller_batch_reuses_the_pool_of_its_worker_count() -> None:
+    from rrrobot_bringup import rollouts
+
+    run_rollouts(batch()[:4], workers=3)
+    pools = dict(rollouts._POOLS)
+    assert run_rollouts(batch()[:2], workers=3) == run_rollouts(batch()[:2], workers=1)
+    assert rollouts._POOLS == pools and 3 in pools  # no pool of 2 workers beside the pool of 3
