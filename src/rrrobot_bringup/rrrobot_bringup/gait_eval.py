@@ -184,6 +184,15 @@ def run_gait_file(gait_file: GaitFile, config: RunConfig, window: Window,
     return measure(result, period, ramp, window), result
 
 
+def unmeasured(stopped: str) -> Metrics:
+    """The metrics of a run that left nothing to measure (it diverged, or the rolling model
+    was broken at rest): every figure NaN, ``stopped`` why."""
+    nan = math.nan
+    return Metrics(velocity=(nan, nan), yaw_rate=nan, peak_friction_ratio=nan, peak_torque=nan,
+                   peak_leg_speed=nan, min_leg_clearance=nan, max_tracking_error=nan,
+                   body_clearance=nan, cycles=0, stopped=stopped)
+
+
 def result_of_rollout(config: RunConfig, rollout: RolloutResult) -> RunResult:
     """The RunResult of a rollout run with ``sample_every`` 1 (every sample)."""
     s = rollout.samples
@@ -242,6 +251,10 @@ class Evaluator:
                         for c, period, ramp in chunk]
             outcomes = run_rollouts(rollouts, workers=self.workers, ray_address=self.ray_address)
             for (c, period, ramp), outcome in zip(chunk, outcomes, strict=True):
+                if not outcome.samples:
+                    assert outcome.stopped is not None
+                    results.append(unmeasured(outcome.stopped))
+                    continue
                 results.append(measure(result_of_rollout(c, outcome), period, ramp, self.window))
             if done is not None:
                 done(len(results))

@@ -68,7 +68,10 @@ class RolloutResult:
     yaw, eq. (5)'s translation; the rolling model's true and rest-equivalent translation...)
     without its wall-clock ``real_time_factor``;
     ``samples`` the decimated columns (empty unless asked for); ``stopped`` why the run ended
-    early (the rolling model's assumptions broke), else None.
+    early (the rolling model's assumptions broke), else None. A run that never got going
+    (the rolling model broken at rest) or that diverged (a state the integrator cannot follow,
+    not a tip-over) has only ``stopped``, the error's words: empty ``final_state``, ``summary``
+    and ``samples``.
     """
 
     final_state: tuple[float, ...]
@@ -80,8 +83,13 @@ class RolloutResult:
 def run_rollout(rollout: Rollout) -> RolloutResult:
     """One rollout, here (what every worker runs)."""
     from rrrobot_bringup import closed_loop, offline
+    from rrrobot_sim.rolling import AssumptionError
+    from rrrobot_sim.simulation import DivergenceError
 
-    trajectory = closed_loop.simulate(rollout.config, rollout.duration)
+    try:
+        trajectory = closed_loop.simulate(rollout.config, rollout.duration)
+    except (DivergenceError, AssumptionError) as exc:  # this run is over, not the whole batch
+        return RolloutResult(final_state=(), summary={}, stopped=str(exc))
     result = offline.result_of(rollout.config, trajectory)
     samples: dict[str, NDArray[np.float64]] = {}
     if rollout.sample_every:

@@ -115,3 +115,26 @@ def test_a_smaller_batch_reuses_the_pool_of_its_worker_count() -> None:
     pools = dict(rollouts._POOLS)
     assert run_rollouts(batch()[:2], workers=3) == run_rollouts(batch()[:2], workers=1)
     assert rollouts._POOLS == pools and 3 in pools  # no pool of 2 workers beside the pool of 3
+
+
+def test_a_diverging_or_broken_rollout_ends_only_itself() -> None:
+    diverging = RunConfig.from_cli(["model:=yaw", "gait:=yaw_bracket", "cycles:=1", "leg_mass:=0.0001",
+                                    "torque_limit:=100", "max_leg_speed:=1000", "kp:=1000"], [])
+    broken_at_rest = RunConfig.from_cli(["model:=rolling", "gait:=gait3", "leg_length:=0.3",
+                                         "initial_leg_angles:=[-1.5708, -1.5708]"], [])
+    good = batch()[0]
+    results = run_rollouts([Rollout(diverging, 0.5), Rollout(broken_at_rest, 0.5), good], workers=1)
+    assert results[0].stopped is not None and "beyond what the integrator can follow" in results[0].stopped
+    assert results[1].stopped == "leg 1 through the floor at t = 0.000 s (its mass 100.0 mm below)"
+    assert results[0].summary == results[1].summary == {} and results[0].final_state == ()
+    assert results[2] == run_rollouts([good], workers=1)[0]
+    # The optimiser and the sweep score such a run as broken and go on.
+    from rrrobot_bringup.gait_eval import Evaluator, Window, base_config
+    from rrrobot_bringup.optimize import BROKEN, Limits, Objective, total_score
+    from rrrobot_gaits.library import export_gait_file
+
+    body = base_config(["leg_length:=0.3", "initial_leg_angles:=[-1.5708, -1.5708]"])
+    with Evaluator(body, Window(settle=0.5, measure=0.5), workers=1) as evaluator:
+        [metrics] = evaluator.map([export_gait_file("gait3")])
+    assert metrics.stopped is not None and metrics.stopped.startswith("leg 1 through the floor")
+    assert total_score(Objective(), Limits(), metrics) == BROKEN and not Limits().feasible(metrics)
