@@ -85,10 +85,8 @@ def closed_loop(model: int, dof: int, state: NDArray[np.float64], reference: NDA
     efforts[0, 1] = 0.0
     if rolling:
         smoothing = kernels.smoothing_speed(coulomb, initial_step, leg_inertia)
+        # Simulation.reset has already checked the contact at rest (it raises AssumptionError).
         figures = kernels.observe(x, 0.0, 0.0, drive, smoothing, parameters, specific_forces[0])
-        if not kernels.contact_holds(figures):
-            _keep(figures, broken)
-            return ASSUMPTION, 0, 0.0
         friction_ratios[0] = figures[1] / figures[0]
     leg = 5 if rolling else dof - 2
     leg_rate = n - 2
