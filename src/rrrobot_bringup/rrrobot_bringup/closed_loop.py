@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from rrrobot_bringup.config import RunConfig
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits import pd
+from rrrobot_gaits.gaits import GaitError
 from rrrobot_msgs_py.numba_cache import drop_stale
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import kernels, rolling
@@ -172,8 +173,13 @@ def simulate(config: RunConfig, duration: float) -> Trajectory:
 
     Raises what the step-by-step run raises: DivergenceError for a state the integrator
     cannot follow, AssumptionError if the rolling model is broken at rest; an assumption
-    broken later ends the run (``stopped`` says which and when).
+    broken later ends the run (``stopped`` says which and when). A run to a ``goal`` steers
+    on the odometry's estimate, which this loop does not compute: GaitError (``run_offline``
+    runs those step by step).
     """
+    if config.gait["goal"]:
+        raise GaitError(f"the compiled loop runs gaits open loop; goal {list(config.gait['goal'])} "
+                        "steers on the odometry: run it with run_offline (rrrobot simulate)")
     simulation = sim_configure.simulation(config.simulator, config.initial_legs())
     model = simulation.model
     state = simulation.state

@@ -45,7 +45,8 @@ class Rollout:
     """One run: every parameter in ``config``, ``duration`` sim seconds.
 
     ``sample_every`` > 0 returns every ``sample_every``-th lockstep sample of the run (its
-    columns, see :data:`SAMPLE_COLUMNS`), 0 none.
+    columns, see :data:`SAMPLE_COLUMNS`), 0 none. A rollout runs a gait open loop (the compiled
+    loop): a ``goal`` in ``config`` is refused (GaitError) when it runs.
     """
 
     config: RunConfig

@@ -138,3 +138,12 @@ def test_a_diverging_or_broken_rollout_ends_only_itself() -> None:
         [metrics] = evaluator.map([export_gait_file("gait3")])
     assert metrics.stopped is not None and metrics.stopped.startswith("leg 1 through the floor")
     assert total_score(Objective(), Limits(), metrics) == BROKEN and not Limits().feasible(metrics)
+
+
+def test_a_rollout_to_a_goal_is_refused_in_one_line() -> None:
+    from rrrobot_gaits.gaits import GaitError
+
+    config = RunConfig.from_cli(["model:=rolling", "goal:=[0.01, 0.0]"], [])
+    with pytest.raises(GaitError, match=r"^the compiled loop runs gaits open loop; goal \[0.01, 0.0\]"):
+        run_rollouts([Rollout(config, 0.1)], workers=1)
+    assert run_offline(config, 0.1).goal_outcome is not None  # run_offline steps it instead
