@@ -380,7 +380,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
                         window=Window(settle=args.settle, measure=args.measure),
                         population=args.population, generations=args.generations,
                         sigma=args.sigma, seed=args.seed, start=_start_gait(args.start),
-                        winding=not args.no_winding)
+                        winding=not args.no_winding, robustness=args.robustness)
     bar = ProgressBar("optimize", unit="runs", enabled=not args.quiet)
     outcome = optimize(settings, config, workers=args.workers, ray_address=args.ray,
                        progress=bar.update)
@@ -391,7 +391,7 @@ def cmd_optimize(args: argparse.Namespace) -> int:
         f"{args.seed}, population {args.population} x {args.generations} generations")
     gait_file = GaitFile(args.name, best.gait, description)
     verified = verify(gait_file, best.metrics, config, objective.describe(), window=settings.window,
-                      robustness=args.robustness, workers=args.workers, ray_address=args.ray)
+                      robustness=settings.robustness, workers=args.workers, ray_address=args.ray)
     paths = report(verified, args.out, outcome.history)
     m = verified.check
     print(f"rrrobot optimize: {args.name}: {outcome.evaluations} runs, score "

@@ -221,6 +221,16 @@ class Settings:
     """Whether the scan offers winding gaits (legs that turn on): False for legs whose joints
     cannot turn without limit."""
 
+    robustness: float = 0.1
+    """Relative change of each body parameter in the winner's robustness check (:func:`verify`)."""
+
+    def __post_init__(self) -> None:
+        if not (self.population >= 2 and self.generations >= 1 and self.sigma > 0.0
+                and self.robustness >= 0.0):
+            raise GaitError(f"bad search: population {self.population} (>= 2), generations "
+                            f"{self.generations} (>= 1), sigma {self.sigma} (> 0), robustness "
+                            f"{self.robustness} (>= 0)")
+
 
 @dataclass
 class Outcome:
@@ -381,12 +391,14 @@ class Verified:
 
 
 def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: str, *,
-           window: Window | None = None, robustness: float = 0.1,
+           window: Window | None = None, robustness: float = Settings.robustness,
            workers: int | None = None, ray_address: str | None = None) -> Verified:
     """Re-simulate ``gait_file`` in the step-by-step single-run simulator over the search's
     ``window`` and over :data:`CHECK_WINDOW` (whose figures become the file's
     ``performance``), and measure it on bodies with each body parameter ``robustness``
     (relative) above and below its value (on the rollouts)."""
+    if not robustness >= 0.0:
+        raise GaitError(f"robustness must be >= 0 (a relative change), got {robustness}")
     import tempfile
     from dataclasses import replace
     from pathlib import Path

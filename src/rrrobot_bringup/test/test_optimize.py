@@ -122,6 +122,17 @@ def test_fourier_space_codes_round_trip() -> None:
     assert not any(any(g.turns) for g in scan_gaits(space, "s", winding=False))
 
 
+def test_bad_search_settings_are_refused_before_any_run(capsys: pytest.CaptureFixture[str]) -> None:
+    from rrrobot_bringup.cli import main
+
+    objective = Objective()
+    for bad in ({"population": 1}, {"generations": 0}, {"sigma": 0.0}, {"robustness": -0.1}):
+        with pytest.raises(GaitError, match="^bad search: population"):
+            Settings(name="g", objective=objective, **bad)  # type: ignore[arg-type]
+    assert main(["optimize", "--name", "g", "--population", "1", "--workers", "1", "-q"]) == 2
+    assert capsys.readouterr().err.startswith("rrrobot optimize: error: bad search: population 1 (>= 2)")
+
+
 def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_path: Path) -> None:
     settings = Settings(name="left_test", objective=Objective(kind="translate", direction=(0.0, 1.0)),
                         space=FourierSpace(harmonics=1), window=SHORT, population=4, generations=2,
