@@ -396,7 +396,7 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
     """Re-simulate ``gait_file`` in the step-by-step single-run simulator over the search's
     ``window`` and over :data:`CHECK_WINDOW` (whose figures become the file's
     ``performance``), and measure it on bodies with each body parameter ``robustness``
-    (relative) above and below its value (on the rollouts)."""
+    (relative) above and below its value (on the rollouts, over the search's ``window``)."""
     if not robustness >= 0.0:
         raise GaitError(f"robustness must be >= 0 (a relative change), got {robustness}")
     import tempfile
@@ -411,8 +411,9 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
         with_body,
     )
 
+    window = window or Window()
     with tempfile.TemporaryDirectory(prefix="rrrobot-verify-") as directory:
-        replay, _ = run_gait_file(gait_file, config, window or Window(), Path(directory))
+        replay, _ = run_gait_file(gait_file, config, window, Path(directory))
         check, run = run_gait_file(gait_file, config, CHECK_WINDOW, Path(directory))
     body = resolved_body(config)
     labels, configs = [], []
@@ -420,7 +421,7 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
         for sign in (+1, -1):
             labels.append(f"{name} {sign * robustness:+.0%}")
             configs.append(with_body(config, **{name: body[name] * (1 + sign * robustness)}))
-    with Evaluator(config, Window(), workers, ray_address) as evaluator:
+    with Evaluator(config, window, workers, ray_address) as evaluator:  # the search's window
         perturbed = evaluator.map([gait_file] * len(configs), configs)
     performance = check.performance(measured_parameters(config), objective)
     return Verified(replace(gait_file, performance=performance), search, replay, check,

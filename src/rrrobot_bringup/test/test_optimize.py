@@ -144,8 +144,10 @@ def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_pa
     assert first.evaluations == 1 + 8 and first.best.feasible
     assert first.best.metrics.velocity[1] > 2e-4
     verified = verify(GaitFile("left_test", first.best.gait), first.best.metrics, config,
-                      "translate 0 1", window=SHORT, robustness=0.0, workers=1)
+                      "translate 0 1", window=SHORT, robustness=0.1, workers=1)
     assert verified.mismatch < 1e-9  # the step-by-step simulator agrees with the rollouts
+    assert len(verified.robustness) == 14  # each body parameter 10 % up and down, in the search's window
+    assert {m.cycles for m in verified.robustness.values()} == {verified.replay.cycles}
     assert verified.settling < 0.05  # and the short window with the long one
     paths = report(verified, tmp_path, first.history)
     loaded = load_gait_file(paths[0])
