@@ -354,9 +354,11 @@ def describe_metrics(m: Metrics) -> dict[str, Any]:
 
 CHECK_WINDOW = Window(settle=6.0, measure=12.0)
 """The re-simulation's window: twice the settling, three times the measurement of the search."""
-MATCH_TOLERANCE = 1e-6
+MATCH_TOLERANCE = 0.0
 """Largest relative difference accepted between the search's evaluation (the compiled batched
-rollouts) and the step-by-step single-run simulator's over the same window."""
+rollouts) and the step-by-step single-run simulator's over the same window: none, since the
+compiled loop does the same operations in the same order (their bags are byte-identical), so
+any difference is a bug."""
 
 
 @dataclass
@@ -453,7 +455,8 @@ def report(verified: Verified, out: Any, history: History | None = None,
             "single-run simulator, long window (the file's performance)": verified.check},
         "Agreement": f"The step-by-step single-run simulator and the optimiser's batched rollouts "
                      f"over the same window differ by {verified.mismatch:.2e} (relative; accepted "
-                     f"up to {MATCH_TOLERANCE:.0e}); the longer window ({CHECK_WINDOW.settle:g} s "
+                     f"up to {MATCH_TOLERANCE:.2e}: the same operations in the same order); "
+                     f"the longer window ({CHECK_WINDOW.settle:g} s "
                      f"settling, {CHECK_WINDOW.measure:g} s measured) differs from the search's "
                      f"by {verified.settling:.2%}: what the short window's settling leaves in.",
     }

@@ -127,7 +127,7 @@ def test_bad_search_settings_are_refused_before_any_run(capsys: pytest.CaptureFi
 
     objective = Objective()
     for bad in ({"population": 1}, {"generations": 0}, {"sigma": 0.0}, {"robustness": -0.1}):
-        with pytest.raises(GaitError, match="^bad search: population"):
+        with pytest.raises(GaitError, match=r"^bad search: population"):
             Settings(name="g", objective=objective, **bad)  # type: ignore[arg-type]
     assert main(["optimize", "--name", "g", "--population", "1", "--workers", "1", "-q"]) == 2
     assert capsys.readouterr().err.startswith("rrrobot optimize: error: bad search: population 1 (>= 2)")
@@ -145,7 +145,7 @@ def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_pa
     assert first.best.metrics.velocity[1] > 2e-4
     verified = verify(GaitFile("left_test", first.best.gait), first.best.metrics, config,
                       "translate 0 1", window=SHORT, robustness=0.1, workers=1)
-    assert verified.mismatch < 1e-9  # the step-by-step simulator agrees with the rollouts
+    assert verified.mismatch == 0.0  # the step-by-step simulator agrees with the rollouts to the bit
     assert len(verified.robustness) == 14  # each body parameter 10 % up and down, in the search's window
     assert {m.cycles for m in verified.robustness.values()} == {verified.replay.cycles}
     assert verified.settling < 0.05  # and the short window with the long one
