@@ -114,7 +114,7 @@ def test_a_smaller_batch_reuses_the_pool_of_its_worker_count() -> None:
     run_rollouts(batch()[:4], workers=3)
     pools = dict(rollouts._POOLS)
     assert run_rollouts(batch()[:2], workers=3) == run_rollouts(batch()[:2], workers=1)
-    assert rollouts._POOLS == pools and 3 in pools  # no pool of 2 workers beside the pool of 3
+    assert pools == rollouts._POOLS and 3 in pools  # no pool of 2 workers beside the pool of 3
 
 
 def test_a_diverging_or_broken_rollout_ends_only_itself() -> None:
