@@ -112,8 +112,8 @@ def main() -> int:
         assert isinstance(original.gait_file.gait, FourierGait)
         gait = mirrored(original.gait_file.gait, name, swap_legs=swap, reflect_x=reflect)
         description = f"{DESCRIPTIONS[name]}; measured, not copied"
-        with Evaluator(config, Window()) as evaluator:
-            search = evaluator.map([GaitFile(name, gait)])[0]
+        evaluator = Evaluator(config, Window())
+        search = evaluator.map([GaitFile(name, gait)])[0]
         v = verify(GaitFile(name, gait, description), search, config, objective_text)
         o = original.check
         predicted = (signs[0] * o.velocity[0], signs[1] * o.velocity[1], signs[2] * o.yaw_rate)

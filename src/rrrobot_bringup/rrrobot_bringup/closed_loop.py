@@ -23,6 +23,7 @@ from rrrobot_bringup.config import RunConfig
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits import pd
 from rrrobot_gaits.gaits import GaitError
+from rrrobot_gaits.library import GaitLibrary
 from rrrobot_msgs_py.numba_cache import drop_stale
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import kernels, rolling
@@ -168,22 +169,23 @@ class Trajectory:
     """Why the run ended early (the rolling model's assumptions broke: which and when)."""
 
 
-def simulate(config: RunConfig, duration: float) -> Trajectory:
+def simulate(config: RunConfig, duration: float, gait_library: GaitLibrary | None = None) -> Trajectory:
     """The closed loop of ``config`` for ``duration`` sim seconds in one compiled call.
 
     Raises what the step-by-step run raises: DivergenceError for a state the integrator
     cannot follow, AssumptionError if the rolling model is broken at rest; an assumption
     broken later ends the run (``stopped`` says which and when). A run to a ``goal`` steers
     on the odometry's estimate, which this loop does not compute: GaitError (``run_offline``
-    runs those step by step).
+    runs those step by step). A library gait comes from ``gait_library`` (default: the
+    configured library).
     """
     if config.gait["goal"]:
         raise GaitError(f"the compiled loop runs gaits open loop; goal {list(config.gait['goal'])} "
                         "steers on the odometry: run it with run_offline (rrrobot simulate)")
-    simulation = sim_configure.simulation(config.simulator, config.initial_legs())
+    simulation = sim_configure.simulation(config.simulator, config.initial_legs(gait_library))
     model = simulation.model
     state = simulation.state
-    controller = gait_configure.controller(config.gait)
+    controller = gait_configure.controller(config.gait, gait_library)
     controller.command(0.0, state.legs, state.leg_rates)  # starts the gait from the pose, as at t = 0
     step_ns = config.step_ns
     samples = round(duration * NANOSECONDS / step_ns) + 1

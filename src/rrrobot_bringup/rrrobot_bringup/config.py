@@ -13,13 +13,14 @@ from typing import Any
 from rrrobot_estimator import configure as estimator_configure
 from rrrobot_estimator.odometry import Odometry
 from rrrobot_gaits import configure as gait_configure
+from rrrobot_gaits.library import GaitLibrary
 from rrrobot_msgs_py import parameters
 from rrrobot_sim.simulation import NANOSECONDS
 
 
-def start_pose(gait: dict[str, Any]) -> tuple[float, float]:
+def start_pose(gait: dict[str, Any], gait_library: GaitLibrary | None = None) -> tuple[float, float]:
     """Where the selected gait starts (the legs' initial pose unless set explicitly)."""
-    return gait_configure.gait(gait).start_pose
+    return gait_configure.gait(gait, gait_library).start_pose
 
 
 def read_params_file(path: str | Path, namespace: str = "") -> list[parameters.FileParameters]:
@@ -141,11 +142,13 @@ class RunConfig:
         """Lockstep period: one state published, one command answered, ns."""
         return round(NANOSECONDS / float(self.simulator["publish_rate"]))
 
-    def initial_legs(self) -> tuple[float, float]:
+    def initial_legs(self, gait_library: GaitLibrary | None = None) -> tuple[float, float]:
+        """The legs' initial pose: ``initial_leg_angles``, else where the gait starts (a library
+        gait from ``gait_library``, default the configured library)."""
         explicit = self.simulator["initial_leg_angles"]
         if explicit:
             return (explicit[0], explicit[1])
-        return start_pose(self.gait)
+        return start_pose(self.gait, gait_library)
 
     def make_odometry(self) -> Odometry:
         return estimator_configure.odometry(self.odometry)

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -163,12 +162,16 @@ def gait_period_and_ramp(gait_file: GaitFile) -> tuple[float, float]:
     return gait_file.gait.period, float(getattr(gait_file.gait, "ramp_time", 0.0))
 
 
-def gait_config(gait_file: GaitFile, config: RunConfig, directory: Path) -> RunConfig:
-    """``config`` running ``gait_file`` as a library gait: the file written to ``directory``
-    and selected by name through ``gait_path``, exactly as a user selects it."""
-    directory.mkdir(parents=True, exist_ok=True)
-    (directory / f"{gait_file.name}.yaml").write_text(dump_gait_file(gait_file))
-    return RunConfig.from_cli([], [], {"gait": gait_file.name, "cycles": 0, "gait_path": str(directory)},
+def gait_config(gait_file: GaitFile, config: RunConfig, directory: Path | None = None) -> RunConfig:
+    """``config`` running ``gait_file`` by name as a library gait: with ``directory``, the file
+    written there and selected through ``gait_path``, exactly as a user selects it; without,
+    the gait comes with the run (a rollout's ``gait_file``)."""
+    selection: dict[str, Any] = {"gait": gait_file.name, "cycles": 0}
+    if directory is not None:
+        directory.mkdir(parents=True, exist_ok=True)
+        (directory / f"{gait_file.name}.yaml").write_text(dump_gait_file(gait_file))
+        selection["gait_path"] = str(directory)
+    return RunConfig.from_cli([], [], selection,
                               base={f"{node}.{name}": value for node, table in config.values.items()
                                     for name, value in table.items()
                                     if not (node == "gait_controller" and name == "gait")})
@@ -207,8 +210,9 @@ class Evaluator:
     """Measures batches of gait files on the batched rollouts (``run_rollouts``: the compiled
     closed loop on ``workers`` processes, default every core, or on Ray at ``ray_address``).
 
-    Each candidate's file goes to a directory of its own under a temporary directory the
-    evaluator holds while it is open (``with``)."""
+    Each candidate travels with its rollout as its gait file's text and is read on the
+    worker, where the run selects it by name: no file system is shared with the workers, so
+    the nodes of a Ray cluster run what this process sent them."""
 
     def __init__(self, config: RunConfig, window: Window, workers: int | None = None,
                  ray_address: str | None = None) -> None:
@@ -216,17 +220,6 @@ class Evaluator:
         self.window = window
         self.workers = max(1, workers or os.cpu_count() or 1)
         self.ray_address = ray_address
-        self._directory: tempfile.TemporaryDirectory[str] | None = None
-        self._count = 0
-
-    def __enter__(self) -> Evaluator:
-        self._directory = tempfile.TemporaryDirectory(prefix="rrrobot-gaits-")
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._directory is not None:
-            self._directory.cleanup()
-            self._directory = None
 
     def map(self, gait_files: Sequence[GaitFile], configs: Sequence[RunConfig] | None = None,
             done: Callable[[int], None] | None = None) -> list[Metrics]:
@@ -234,23 +227,18 @@ class Evaluator:
         ``done(k)`` after each batch of ``4 x workers``."""
         from rrrobot_bringup.rollouts import Rollout, run_rollouts
 
-        if self._directory is None:
-            raise RuntimeError("an Evaluator measures inside its with block")
-        root = Path(self._directory.name)
         jobs = []
         for gait_file, config in zip(gait_files, configs or [self.config] * len(gait_files), strict=True):
-            self._count += 1
-            run_config = gait_config(gait_file, config, root / f"candidate{self._count}")
             period, ramp = gait_period_and_ramp(gait_file)
-            jobs.append((run_config, period, ramp))
+            jobs.append((gait_config(gait_file, config), dump_gait_file(gait_file), period, ramp))
         results: list[Metrics] = []
         batch = 4 * self.workers
         for begin in range(0, len(jobs), batch):
             chunk = jobs[begin:begin + batch]
-            rollouts = [Rollout(c, self.window.duration(period, ramp), sample_every=1)
-                        for c, period, ramp in chunk]
+            rollouts = [Rollout(c, self.window.duration(period, ramp), sample_every=1, gait_file=text)
+                        for c, text, period, ramp in chunk]
             outcomes = run_rollouts(rollouts, workers=self.workers, ray_address=self.ray_address)
-            for (c, period, ramp), outcome in zip(chunk, outcomes, strict=True):
+            for (c, _, period, ramp), outcome in zip(chunk, outcomes, strict=True):
                 if not outcome.samples:
                     assert outcome.stopped is not None
                     results.append(unmeasured(outcome.stopped))
@@ -263,8 +251,7 @@ class Evaluator:
 
 def evaluate(gait_file: GaitFile, config: RunConfig, window: Window) -> Metrics:
     """The metrics of one gait file (on the rollouts, in this process)."""
-    with Evaluator(config, window, workers=1) as evaluator:
-        return evaluator.map([gait_file])[0]
+    return Evaluator(config, window, workers=1).map([gait_file])[0]
 
 
 def renamed(gait_file: GaitFile, name: str) -> GaitFile:

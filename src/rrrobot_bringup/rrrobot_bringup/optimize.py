@@ -2,8 +2,8 @@
 
 The search space is a Fourier gait (:class:`rrrobot_gaits.periodic.FourierGait`) with
 ``harmonics`` harmonics per leg and a period, coded in [0, 1]^n (:class:`FourierSpace`). Each
-candidate is written as a gait file and run through the offline closed loop as a library gait
-(:mod:`rrrobot_bringup.gait_eval`), on every core; its score is the :class:`Objective` (m/s:
+candidate is a gait file, sent with its rollout and run through the offline closed loop as a
+library gait (:mod:`rrrobot_bringup.gait_eval`), on every core or a Ray cluster; its score is the :class:`Objective` (m/s:
 speed along a direction, yaw rate times ``yaw_length`` for turning, or a weighted mix) minus
 penalties for what the hardware and the model do not allow (:class:`Limits`): legs faster than
 ``max_leg_speed``, leg masses closer to the floor than ``clearance`` or inside the hull, more
@@ -310,33 +310,33 @@ def optimize(settings: Settings, config: RunConfig, *, workers: int | None = Non
     def reporter(offset: int) -> Callable[[int], None]:
         return lambda k: progress(offset + k, total) if progress is not None else None
 
-    with Evaluator(config, settings.window, workers, ray_address) as evaluator:
-        if settings.start is None:
-            best = scan_starts(settings, evaluator, done=reporter(0))
-        else:  # the start itself is a candidate: the search never returns worse
-            metrics = evaluator.map([GaitFile(settings.name, settings.start)], done=reporter(0))
-            score = total_score(settings.objective, settings.limits, metrics[0])
-            best = Candidate(settings.start, metrics[0], score, settings.limits.feasible(metrics[0]))
-        count = scan
-        start = settings.start or best.gait
-        space = replace(space, turns=start.turns)  # the start's winding is kept
-        es = cma.CMAEvolutionStrategy(list(space.encode(start)), settings.sigma, {
-            "seed": settings.seed, "popsize": settings.population, "bounds": [0.0, 1.0],
-            "maxiter": settings.generations, "verbose": -9, "CMA_stds": space.steps})
-        for _ in range(settings.generations):
-            codes = es.ask()
-            gaits = [space.decode(x, settings.name) for x in codes]
-            metrics = evaluator.map([GaitFile(settings.name, g) for g in gaits], done=reporter(count))
-            count += len(gaits)
-            scores = [total_score(settings.objective, settings.limits, m) for m in metrics]
-            es.tell(codes, [-s for s in scores])
-            for g, m, s in zip(gaits, metrics, scores, strict=True):
-                feasible = settings.limits.feasible(m)
-                # Feasible beats infeasible; among equals, the higher score.
-                if best is None or (feasible, s) > (best.feasible, best.score):
-                    best = Candidate(g, m, s, feasible)
-            history.best.append(max(scores))
-            history.best_feasible.append(best.score if best is not None and best.feasible else math.nan)
+    evaluator = Evaluator(config, settings.window, workers, ray_address)
+    if settings.start is None:
+        best = scan_starts(settings, evaluator, done=reporter(0))
+    else:  # the start itself is a candidate: the search never returns worse
+        metrics = evaluator.map([GaitFile(settings.name, settings.start)], done=reporter(0))
+        score = total_score(settings.objective, settings.limits, metrics[0])
+        best = Candidate(settings.start, metrics[0], score, settings.limits.feasible(metrics[0]))
+    count = scan
+    start = settings.start or best.gait
+    space = replace(space, turns=start.turns)  # the start's winding is kept
+    es = cma.CMAEvolutionStrategy(list(space.encode(start)), settings.sigma, {
+        "seed": settings.seed, "popsize": settings.population, "bounds": [0.0, 1.0],
+        "maxiter": settings.generations, "verbose": -9, "CMA_stds": space.steps})
+    for _ in range(settings.generations):
+        codes = es.ask()
+        gaits = [space.decode(x, settings.name) for x in codes]
+        metrics = evaluator.map([GaitFile(settings.name, g) for g in gaits], done=reporter(count))
+        count += len(gaits)
+        scores = [total_score(settings.objective, settings.limits, m) for m in metrics]
+        es.tell(codes, [-s for s in scores])
+        for g, m, s in zip(gaits, metrics, scores, strict=True):
+            feasible = settings.limits.feasible(m)
+            # Feasible beats infeasible; among equals, the higher score.
+            if best is None or (feasible, s) > (best.feasible, best.score):
+                best = Candidate(g, m, s, feasible)
+        history.best.append(max(scores))
+        history.best_feasible.append(best.score if best is not None and best.feasible else math.nan)
     assert best is not None
     return Outcome(best, history, count)
 
@@ -423,8 +423,8 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
         for sign in (+1, -1):
             labels.append(f"{name} {sign * robustness:+.0%}")
             configs.append(with_body(config, **{name: body[name] * (1 + sign * robustness)}))
-    with Evaluator(config, window, workers, ray_address) as evaluator:  # the search's window
-        perturbed = evaluator.map([gait_file] * len(configs), configs)
+    evaluator = Evaluator(config, window, workers, ray_address)  # the search's window
+    perturbed = evaluator.map([gait_file] * len(configs), configs)
     performance = check.performance(measured_parameters(config), objective)
     return Verified(replace(gait_file, performance=performance), search, replay, check,
                     dict(zip(labels, perturbed, strict=True)), run)

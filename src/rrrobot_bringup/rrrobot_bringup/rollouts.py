@@ -47,11 +47,18 @@ class Rollout:
     ``sample_every`` > 0 returns every ``sample_every``-th lockstep sample of the run (its
     columns, see :data:`SAMPLE_COLUMNS`), 0 none. A rollout runs a gait open loop (the compiled
     loop): a ``goal`` in ``config`` is refused (GaitError) when it runs.
+
+    ``gait_file`` is the text of a gait file (``rrrobot_gaits.library.dump_gait_file``) that
+    comes with the rollout: read where the rollout runs, it is the only library gait the run
+    selects from (``config``'s ``gait`` names it), so the run needs no file of this machine's
+    (a Ray cluster's nodes see neither its directories nor its library). Empty: the gait comes
+    from ``config`` as ``rrrobot simulate`` finds it (built-in, ``gait_path``, installed).
     """
 
     config: RunConfig
     duration: float
     sample_every: int = 0
+    gait_file: str = ""
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.duration) and self.duration > 0.0):
@@ -87,8 +94,13 @@ def run_rollout(rollout: Rollout) -> RolloutResult:
     from rrrobot_sim.rolling import AssumptionError
     from rrrobot_sim.simulation import DivergenceError
 
+    gait_library = None
+    if rollout.gait_file:
+        from rrrobot_gaits.library import GaitLibrary, parse_gait_file
+
+        gait_library = GaitLibrary((), [parse_gait_file(rollout.gait_file, "the rollout's gait file")])
     try:
-        trajectory = closed_loop.simulate(rollout.config, rollout.duration)
+        trajectory = closed_loop.simulate(rollout.config, rollout.duration, gait_library)
     except (DivergenceError, AssumptionError) as exc:  # this run is over, not the whole batch
         return RolloutResult(final_state=(), summary={}, stopped=str(exc))
     result = offline.result_of(rollout.config, trajectory)

@@ -99,9 +99,9 @@ def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
     population, generations = budget
     total = len(jobs) + len(bodies) * len(reoptimize) * population * generations
     rows: list[Row] = []
-    with Evaluator(config, window, workers, ray_address) as evaluator:
-        metrics = evaluator.map([j[3] for j in jobs], [j[2] for j in jobs],
-                                done=lambda k: progress(k, total) if progress else None)
+    evaluator = Evaluator(config, window, workers, ray_address)
+    metrics = evaluator.map([j[3] for j in jobs], [j[2] for j in jobs],
+                            done=lambda k: progress(k, total) if progress else None)
     for (p, f, c, g), m in zip(jobs, metrics, strict=True):
         rows.append(Row(p, f, body[p] * f, g.name, m, limits_of(c).feasible(m)))
     done = len(jobs)

@@ -134,8 +134,8 @@ def test_a_diverging_or_broken_rollout_ends_only_itself() -> None:
     from rrrobot_gaits.library import export_gait_file
 
     body = base_config(["leg_length:=0.3", "initial_leg_angles:=[-1.5708, -1.5708]"])
-    with Evaluator(body, Window(settle=0.5, measure=0.5), workers=1) as evaluator:
-        [metrics] = evaluator.map([export_gait_file("gait3")])
+    evaluator = Evaluator(body, Window(settle=0.5, measure=0.5), workers=1)
+    [metrics] = evaluator.map([export_gait_file("gait3")])
     assert metrics.stopped is not None and metrics.stopped.startswith("leg 1 through the floor")
     assert total_score(Objective(), Limits(), metrics) == BROKEN and not Limits().feasible(metrics)
 

@@ -77,13 +77,35 @@ def test_mirrored_gaits_move_as_the_mirror_images() -> None:
     cases = {(True, False): (1, -1, -1), (False, True): (-1, 1, -1), (True, True): (-1, -1, 1)}
     files = [GaitFile(f"m{i}", mirrored(SIDEWAYS, f"m{i}", swap_legs=s, reflect_x=r))
              for i, (s, r) in enumerate(cases)]
-    with Evaluator(config, SHORT, workers=1) as evaluator:
-        original, *images = evaluator.map([base, *files])
+    evaluator = Evaluator(config, SHORT, workers=1)
+    original, *images = evaluator.map([base, *files])
     assert original.velocity[1] > 2e-4  # left, 0.4 mm/s: 40 x Gait 3
     for (sx, sy, syaw), m in zip(cases.values(), images, strict=True):
         assert m.velocity[0] == pytest.approx(sx * original.velocity[0], rel=1e-6, abs=1e-12)
         assert m.velocity[1] == pytest.approx(sy * original.velocity[1], rel=1e-6)
         assert m.yaw_rate == pytest.approx(syaw * original.yaw_rate, rel=1e-6, abs=1e-12)
+
+
+def test_a_candidate_travels_with_its_rollout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The evaluator's rollouts name no directory: a Ray node runs the gait it was sent."""
+    from rrrobot_bringup import rollouts
+    from rrrobot_bringup.gait_eval import gait_config
+    from rrrobot_bringup.offline import run_offline, summary
+
+    sent: list[rollouts.Rollout] = []
+    run = rollouts.run_rollouts
+    monkeypatch.setattr(rollouts, "run_rollouts", lambda batch, **kw: sent.extend(batch) or run(batch, **kw))
+    gait_file = GaitFile("sideways", SIDEWAYS)
+    config = base_config()
+    [metrics] = Evaluator(config, SHORT, workers=1).map([gait_file])
+    [rollout] = sent
+    assert rollout.config.gait["gait_path"] == "" and rollout.gait_file
+    # The same run as rrrobot simulate of the file in a gait directory.
+    single = run_offline(gait_config(gait_file, config, tmp_path), rollout.duration, stepwise=True)
+    expected = summary(single)
+    del expected["real_time_factor"]
+    assert run([rollout], workers=1)[0].summary == expected
+    assert metrics.velocity[1] > 2e-4
 
 
 def test_objectives_and_limits() -> None:
@@ -205,8 +227,8 @@ def test_the_library_does_what_its_files_say() -> None:
     assert {f.name for f in files} >= {"roll_forward", "roll_backward", "roll_left", "roll_right",
                                        "turn_left", "turn_right"}
     config = base_config()
-    with Evaluator(config, Window(), workers=2) as evaluator:
-        measured = evaluator.map(list(files))
+    evaluator = Evaluator(config, Window(), workers=2)
+    measured = evaluator.map(list(files))
     for f, m in zip(files, measured, strict=True):
         p = f.performance
         assert p is not None and p.parameters["pitch_damping"] == 1.0 and p.parameters["kp"] == 20.0

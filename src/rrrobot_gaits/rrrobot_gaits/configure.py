@@ -30,10 +30,11 @@ def gait3_settings(values: Mapping[str, Any]) -> Gait3Settings:
                          ramp_time=values["ramp_time"])
 
 
-def controller(values: Mapping[str, Any]) -> GaitController:
+def controller(values: Mapping[str, Any], gait_library: GaitLibrary | None = None) -> GaitController:
+    """The controller ``values`` configure, selecting from ``gait_library`` (default: :func:`library`)."""
     return GaitController(values["gait"], cycles=values["cycles"], gait3=gait3_settings(values),
                           gains=gains(values), start_delay=float(values["start_delay"]),
-                          library=library(values))
+                          library=library(values) if gait_library is None else gait_library)
 
 
 def library(values: Mapping[str, Any]) -> GaitLibrary:
@@ -41,10 +42,11 @@ def library(values: Mapping[str, Any]) -> GaitLibrary:
     return GaitLibrary.default(values["gait_path"])
 
 
-def gait(values: Mapping[str, Any]) -> Gait:
-    """The gait the ``gait`` parameter names, built-in or from the library, as configured."""
+def gait(values: Mapping[str, Any], gait_library: GaitLibrary | None = None) -> Gait:
+    """The gait the ``gait`` parameter names, built-in or from ``gait_library`` (default: the
+    configured :func:`library`)."""
     return make_named_gait(values["gait"], cycles=values["cycles"], gait3=gait3_settings(values),
-                           library=library(values))
+                           library=library(values) if gait_library is None else gait_library)
 
 
 def motions(gait_library: GaitLibrary) -> tuple[GaitMotion, ...]:

@@ -400,15 +400,18 @@ def user_directories(gait_path: str = "") -> list[Path]:
 
 
 class GaitLibrary:
-    """Gait files by name from ``directories`` (earlier ones win a name both hold).
+    """Gait files by name: ``files`` given as such, then those of ``directories`` (earlier ones
+    win a name both hold).
 
     Files are read when the library is made; a bad file is refused then, with its line and
     the reason, so a typo is never a silently missing gait.
     """
 
-    def __init__(self, directories: Sequence[Path]) -> None:
+    def __init__(self, directories: Sequence[Path], files: Sequence[GaitFile] = ()) -> None:
         self.directories = tuple(directories)
         self._files: dict[str, GaitFile] = {}
+        for gait_file in files:
+            self._files.setdefault(gait_file.name, gait_file)
         for directory in self.directories:
             if not directory.is_dir():
                 raise GaitFileError(f"{directory}: gait directory does not exist")
