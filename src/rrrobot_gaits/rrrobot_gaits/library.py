@@ -449,25 +449,6 @@ class GaitLibrary:
         """The gait files that carry measured performance (what a steering layer chooses from)."""
         return tuple(f for f in self.files() if f.performance is not None)
 
-    def best_towards(self, direction: tuple[float, float],
-                     max_yaw_rate: float = math.inf) -> GaitFile | None:
-        """The gait whose velocity has the largest component along ``direction`` (base_link,
-        any length), among those turning slower than ``max_yaw_rate`` rad/s; None if no
-        gait moves that way at all."""
-        norm = math.hypot(*direction)
-        if not norm > 0.0:
-            raise GaitError("a direction needs a non-zero length")
-        best, best_speed = None, 0.0
-        for f in self.with_performance():
-            assert f.performance is not None
-            if abs(f.performance.yaw_rate) > max_yaw_rate:
-                continue
-            along = (f.performance.velocity[0] * direction[0]
-                     + f.performance.velocity[1] * direction[1]) / norm
-            if along > best_speed:
-                best, best_speed = f, along
-        return best
-
 
 def make_named_gait(name: str, *, cycles: int = 0, gait3: Gait3Settings | None = None,
                     pose: tuple[float, float] = (0.0, 0.0),

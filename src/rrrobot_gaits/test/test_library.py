@@ -198,19 +198,13 @@ def test_installed_library_is_found_and_valid() -> None:
         assert isinstance(gait_file.gait, FourierGait | KeyframeGait)
 
 
-def test_best_towards_picks_the_fastest_along_a_direction(tmp_path: Path) -> None:
+def test_given_files_come_before_the_directories(tmp_path: Path) -> None:
     base = parse_gait_file(FOURIER)
-    for name, velocity, yaw_rate in (("east", (2e-4, 0.0), 0.0), ("north", (0.0, 1e-4), 0.0),
-                                     ("spin", (3e-4, 3e-4), 0.5)):
-        assert base.performance is not None
-        write(tmp_path, replace(base, name=name, gait=replace(base.gait, name=name),
-                                performance=replace(base.performance, velocity=velocity,
-                                                    yaw_rate=yaw_rate)))
-    library = GaitLibrary([tmp_path])
-    assert library.best_towards((1.0, 0.0), max_yaw_rate=0.1).name == "east"  # type: ignore[union-attr]
-    assert library.best_towards((0.0, 5.0), max_yaw_rate=0.1).name == "north"  # type: ignore[union-attr]
-    assert library.best_towards((1.0, 1.0)).name == "spin"  # type: ignore[union-attr]
-    assert library.best_towards((-1.0, 0.0), max_yaw_rate=0.1) is None
+    write(tmp_path, base)
+    given = replace(base, description="given, not read")
+    library = GaitLibrary([tmp_path], files=[given])
+    assert library.get(base.name) == given and library.names() == (base.name,)
+    assert GaitLibrary([], files=[given]).names() == (base.name,)
 
 
 WINDING = FourierGait("spin", 0.8, (0.0, math.pi), ((0.1,), ()), ((), (0.2,)), ramp_time=0.5,
