@@ -3,15 +3,16 @@
 The search space is a Fourier gait (:class:`rrrobot_gaits.periodic.FourierGait`) with
 ``harmonics`` harmonics per leg and a period, coded in [0, 1]^n (:class:`FourierSpace`). Each
 candidate is a gait file, sent with its rollout and run through the offline closed loop as a
-library gait (:mod:`rrrobot_bringup.gait_eval`), on every core or a Ray cluster; its score is the :class:`Objective` (m/s:
-speed along a direction, yaw rate times ``yaw_length`` for turning, or a weighted mix) minus
-penalties for what the hardware and the model do not allow (:class:`Limits`): legs faster than
-``max_leg_speed``, leg masses closer to the floor than ``clearance`` or inside the hull, more
-friction than ``friction_coefficient``, legs off their reference by more than
-``tracking_error`` (the torque saturating at ``torque_limit``: the commanded torque is always
-clipped to it, so a gait the motors cannot follow shows as tracking error). A run that lifts
-off, tips over or puts a leg through the floor scores :data:`BROKEN`. CMA-ES (``cma``) is
-seeded, and every evaluation is deterministic, so a seed reproduces a run exactly.
+library gait (:mod:`rrrobot_bringup.gait_eval`), on every core or a Ray cluster; its score is
+the :class:`Objective` (m/s: speed along a direction, yaw rate times ``yaw_length`` for
+turning, or a weighted mix) minus penalties for what the hardware and the model do not allow
+(:class:`Limits`): legs faster than ``max_leg_speed``, leg masses closer to the floor than
+``clearance`` or inside the hull, more friction than ``friction_coefficient``, legs off their
+reference by more than ``tracking_error`` (the torque saturating at ``torque_limit``: the
+commanded torque is always clipped to it, so a gait the motors cannot follow shows as tracking
+error). A run that lifts off, tips over or puts a leg through the floor scores :data:`BROKEN`.
+CMA-ES (``cma``) is seeded, and every evaluation is deterministic, so a seed reproduces a run
+exactly.
 """
 
 from __future__ import annotations
