@@ -496,9 +496,12 @@ def cmd_view(args: argparse.Namespace) -> int:
 def _add_measurement_options(parser: argparse.ArgumentParser, out: str) -> None:
     """What rrrobot optimize and sweep share: the measuring window, the cores, the output
     directory, the parameters of the rolling model."""
-    parser.add_argument("--settle", type=float, default=3.0,
-                        help="seconds after the envelope before measuring (3)")
-    parser.add_argument("--measure", type=float, default=4.0, help="seconds of whole cycles measured (4)")
+    from rrrobot_bringup import search_defaults
+
+    parser.add_argument("--settle", type=float, default=search_defaults.SETTLE,
+                        help=f"seconds after the envelope before measuring ({search_defaults.SETTLE:g})")
+    parser.add_argument("--measure", type=float, default=search_defaults.MEASURE,
+                        help=f"seconds of whole cycles measured ({search_defaults.MEASURE:g})")
     parser.add_argument("--workers", type=int, help="processes (default: every core)")
     parser.add_argument("--ray", metavar="ADDRESS",
                         help="run the rollouts on the Ray cluster at ADDRESS ('local' starts one "
@@ -507,7 +510,6 @@ def _add_measurement_options(parser: argparse.ArgumentParser, out: str) -> None:
     parser.add_argument("-p", dest="assignments", action="append", default=[], metavar="NAME:=VALUE",
                         help=PARAMETER_HELP)
     parser.add_argument("--quiet", "-q", action="store_true")
-
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rrrobot", description=__doc__.splitlines()[0])
@@ -601,6 +603,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="list: user gait directories before the installed library (':'-separated)")
     gts.set_defaults(func=cmd_gaits)
 
+    from rrrobot_bringup import search_defaults
+
     opt = sub.add_parser("optimize", help="find a gait by CMA-ES on the rolling model",
                          description="CMA-ES over Fourier gaits on the rolling model (damping 1 on "
                                      "roll, pitch, yaw; kp 20, kd 0.4 unless -p says otherwise), "
@@ -616,12 +620,17 @@ def build_parser() -> argparse.ArgumentParser:
                      metavar=("WX", "WY", "WYAW"), help="mix: score = WX vx + WY vy + WYAW yaw_rate")
     opt.add_argument("--cross-weight", type=float, default=1.0,
                      help="translate/turn: weight of the unwanted motion (default 1)")
-    opt.add_argument("--harmonics", type=int, default=2, help="Fourier harmonics per leg (2)")
-    opt.add_argument("--period-range", type=float, nargs=2, default=[0.4, 3.0], metavar=("LOW", "HIGH"),
-                     help="period search range, s (0.4 3)")
-    opt.add_argument("--population", type=int, default=12)
-    opt.add_argument("--generations", type=int, default=20)
-    opt.add_argument("--sigma", type=float, default=0.08, help="initial step in the [0, 1] code")
+    opt.add_argument("--harmonics", type=int, default=search_defaults.HARMONICS,
+                     help="Fourier harmonics per leg (%(default)s)")
+    opt.add_argument("--period-range", type=float, nargs=2, default=list(search_defaults.PERIOD_RANGE),
+                     metavar=("LOW", "HIGH"), help="period search range, s ({:g} {:g})".format(
+                         *search_defaults.PERIOD_RANGE))
+    opt.add_argument("--population", type=int, default=search_defaults.POPULATION,
+                     help="CMA-ES population (%(default)s)")
+    opt.add_argument("--generations", type=int, default=search_defaults.GENERATIONS,
+                     help="CMA-ES generations (%(default)s)")
+    opt.add_argument("--sigma", type=float, default=search_defaults.SIGMA,
+                     help="initial step in the [0, 1] code (%(default)s)")
     opt.add_argument("--seed", type=int, default=1)
     opt.add_argument("--start", metavar="GAIT",
                      help="start from this Fourier gait (library or gait3; default: the best of a "
@@ -629,11 +638,13 @@ def build_parser() -> argparse.ArgumentParser:
     opt.add_argument("--no-winding", action="store_true",
                      help="no gaits whose legs turn on (for leg joints that cannot turn without limit)")
     opt.add_argument("--max-leg-speed", type=float, default=0.0,
-                     help="leg speed limit, rad/s (0: the motor's max_leg_speed, 10)")
-    opt.add_argument("--clearance", type=float, default=0.01, help="least leg height above the floor, m")
-    opt.add_argument("--tracking-error", type=float, default=0.2, help="largest leg tracking error, rad")
-    opt.add_argument("--robustness", type=float, default=0.1,
-                     help="relative change of each body parameter in the robustness check (0.1)")
+                     help="leg speed limit, rad/s (0: the motor's, -p max_leg_speed)")
+    opt.add_argument("--clearance", type=float, default=search_defaults.CLEARANCE,
+                     help="least leg height above the floor, m (%(default)s)")
+    opt.add_argument("--tracking-error", type=float, default=search_defaults.TRACKING_ERROR,
+                     help="largest leg tracking error, rad (%(default)s)")
+    opt.add_argument("--robustness", type=float, default=search_defaults.ROBUSTNESS,
+                     help="relative change of each body parameter in the robustness check (%(default)s)")
     opt.add_argument("--description", default="", help="the gait file's description")
     _add_measurement_options(opt, "gaits")
     opt.set_defaults(func=cmd_optimize)
@@ -648,11 +659,15 @@ def build_parser() -> argparse.ArgumentParser:
     swp.add_argument("--parameters", nargs="+", metavar="NAME",
                      help="body parameters (default: hull_radius hull_mass hull_com_depth leg_mass "
                           "leg_length hip_offset body_mass)")
-    swp.add_argument("--factors", nargs="+", type=float, default=[0.7, 0.85, 1.0, 1.15, 1.3])
+    swp.add_argument("--factors", nargs="+", type=float, default=list(search_defaults.SWEEP_FACTORS),
+                     help="factors each body parameter is scaled by (%(default)s)")
     swp.add_argument("--reoptimize", nargs="+", default=[], metavar="GAIT",
                      help="re-optimise these gaits on every body (short CMA-ES from the gait)")
-    swp.add_argument("--population", type=int, default=8, help="re-optimisation population (8)")
-    swp.add_argument("--generations", type=int, default=6, help="re-optimisation generations (6)")
+    population, generations = search_defaults.REOPTIMIZE_BUDGET
+    swp.add_argument("--population", type=int, default=population,
+                     help="re-optimisation population (%(default)s)")
+    swp.add_argument("--generations", type=int, default=generations,
+                     help="re-optimisation generations (%(default)s)")
     _add_measurement_options(swp, "sweep")
     swp.set_defaults(func=cmd_sweep)
 

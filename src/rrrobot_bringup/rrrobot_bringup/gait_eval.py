@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rrrobot_bringup import search_defaults
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import RunResult, run_offline
 from rrrobot_bringup.rollouts import RolloutResult
@@ -48,8 +49,8 @@ MEASURED_PARAMETERS = ("model", "body_mass", "leg_mass", "leg_length", "hip_offs
 class Window:
     """When to measure: ``settle`` s after the envelope, then ``cycles`` whole cycles."""
 
-    settle: float = 3.0
-    measure: float = 4.0
+    settle: float = search_defaults.SETTLE
+    measure: float = search_defaults.MEASURE
     """At least this many seconds of measured cycles (and at least two cycles)."""
 
     def cycles_of(self, period: float, ramp: float) -> tuple[int, int]:

@@ -25,11 +25,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rrrobot_bringup import search_defaults
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.gait_eval import Evaluator, Metrics, Window
 from rrrobot_gaits.gaits import GaitError
 from rrrobot_gaits.library import GaitFile
 from rrrobot_gaits.periodic import FourierGait
+from rrrobot_msgs_py.parameters import SIMULATOR
 
 BROKEN = -1.0
 """Score of a run that broke the model's assumptions (m/s: far below any gait's)."""
@@ -47,9 +49,9 @@ class FourierSpace:
     The period is rounded to whole control steps (``step``), so cycle boundaries fall on samples.
     """
 
-    harmonics: int = 2
+    harmonics: int = search_defaults.HARMONICS
     turns: tuple[int, int] = (0, 0)
-    period_range: tuple[float, float] = (0.4, 3.0)
+    period_range: tuple[float, float] = search_defaults.PERIOD_RANGE
     amplitude: float = 1.5
     mean_range: tuple[float, float] = (-math.pi / 2, 3 * math.pi / 2)
     ramp_time: float = 1.0
@@ -164,11 +166,11 @@ class Objective:
 class Limits:
     """The constraints, as bounds on :class:`Metrics` (SI units)."""
 
-    max_leg_speed: float = 10.0
-    clearance: float = 0.01
-    friction_coefficient: float = 0.5
-    tracking_error: float = 0.2
-    leg_length: float = 0.1
+    max_leg_speed: float = SIMULATOR["max_leg_speed"].default
+    clearance: float = search_defaults.CLEARANCE
+    friction_coefficient: float = SIMULATOR["friction_coefficient"].default
+    tracking_error: float = search_defaults.TRACKING_ERROR
+    leg_length: float = SIMULATOR["leg_length"].default
 
     def violations(self, m: Metrics) -> dict[str, float]:
         """Relative violation of each constraint (0 where it holds)."""
@@ -212,9 +214,9 @@ class Settings:
     space: FourierSpace = FourierSpace()
     limits: Limits = Limits()
     window: Window = field(default_factory=Window)
-    population: int = 12
-    generations: int = 20
-    sigma: float = 0.08
+    population: int = search_defaults.POPULATION
+    generations: int = search_defaults.GENERATIONS
+    sigma: float = search_defaults.SIGMA
     seed: int = 1
     start: FourierGait | None = None
     """Where the search starts (default: the best of :func:`scan_starts`)."""
@@ -222,7 +224,7 @@ class Settings:
     """Whether the scan offers winding gaits (legs that turn on): False for legs whose joints
     cannot turn without limit."""
 
-    robustness: float = 0.1
+    robustness: float = search_defaults.ROBUSTNESS
     """Relative change of each body parameter in the winner's robustness check (:func:`verify`)."""
 
     def __post_init__(self) -> None:

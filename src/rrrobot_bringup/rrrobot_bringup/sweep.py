@@ -20,6 +20,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from rrrobot_bringup import search_defaults
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.gait_eval import (
     BODY_PARAMETERS,
@@ -40,8 +41,6 @@ from rrrobot_bringup.optimize import (
 from rrrobot_gaits.gaits import GaitError
 from rrrobot_gaits.library import GaitFile
 from rrrobot_gaits.periodic import FourierGait
-
-DEFAULT_FACTORS = (0.7, 0.85, 1.0, 1.15, 1.3)
 
 
 @dataclass(frozen=True)
@@ -70,8 +69,9 @@ def objective_of(gait_file: GaitFile) -> Objective:
 
 
 def sweep(gait_files: Sequence[GaitFile], config: RunConfig, *,
-          parameters: Sequence[str] = BODY_PARAMETERS, factors: Sequence[float] = DEFAULT_FACTORS,
-          window: Window | None = None, reoptimize: Sequence[str] = (), budget: tuple[int, int] = (8, 6),
+          parameters: Sequence[str] = BODY_PARAMETERS,
+          factors: Sequence[float] = search_defaults.SWEEP_FACTORS, window: Window | None = None,
+          reoptimize: Sequence[str] = (), budget: tuple[int, int] = search_defaults.REOPTIMIZE_BUDGET,
           workers: int | None = None, ray_address: str | None = None,
           progress: Callable[[float, float], None] | None = None) -> list[Row]:
     """Every gait on every body; gaits named in ``reoptimize`` also re-optimised per body with

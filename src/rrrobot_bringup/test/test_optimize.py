@@ -155,6 +155,28 @@ def test_bad_search_settings_are_refused_before_any_run(capsys: pytest.CaptureFi
     assert capsys.readouterr().err.startswith("rrrobot optimize: error: bad search: population 1 (>= 2)")
 
 
+def test_the_commands_defaults_are_the_searchs() -> None:
+    import inspect
+
+    from rrrobot_bringup.cli import build_parser
+    from rrrobot_msgs_py.parameters import SIMULATOR
+
+    args = build_parser().parse_args(["optimize", "--name", "g"])
+    space, settings = FourierSpace(), Settings(name="g", objective=Objective())
+    assert (args.harmonics, tuple(args.period_range)) == (space.harmonics, space.period_range)
+    assert (args.population, args.generations, args.sigma, args.robustness) == (
+        settings.population, settings.generations, settings.sigma, settings.robustness)
+    assert (args.clearance, args.tracking_error) == (Limits().clearance, Limits().tracking_error)
+    assert (args.settle, args.measure) == (Window().settle, Window().measure)
+    assert Limits() == Limits(max_leg_speed=SIMULATOR["max_leg_speed"].default,
+                              friction_coefficient=SIMULATOR["friction_coefficient"].default,
+                              leg_length=SIMULATOR["leg_length"].default)
+    args = build_parser().parse_args(["sweep"])
+    defaults = inspect.signature(sweep).parameters
+    assert tuple(args.factors) == defaults["factors"].default
+    assert (args.population, args.generations) == defaults["budget"].default
+
+
 def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_path: Path) -> None:
     settings = Settings(name="left_test", objective=Objective(kind="translate", direction=(0.0, 1.0)),
                         space=FourierSpace(harmonics=1), window=SHORT, population=4, generations=2,
