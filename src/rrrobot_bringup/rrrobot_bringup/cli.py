@@ -631,7 +631,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="CMA-ES generations (%(default)s)")
     opt.add_argument("--sigma", type=float, default=search_defaults.SIGMA,
                      help="initial step in the [0, 1] code (%(default)s)")
-    opt.add_argument("--seed", type=int, default=1)
+    opt.add_argument("--seed", type=int, default=search_defaults.SEED, help="CMA-ES seed (%(default)s)")
     opt.add_argument("--start", metavar="GAIT",
                      help="start from this Fourier gait (library or gait3; default: the best of a "
                           "scan of Gait 3's family and of winding gaits)")

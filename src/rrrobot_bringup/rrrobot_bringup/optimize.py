@@ -217,7 +217,7 @@ class Settings:
     population: int = search_defaults.POPULATION
     generations: int = search_defaults.GENERATIONS
     sigma: float = search_defaults.SIGMA
-    seed: int = 1
+    seed: int = search_defaults.SEED
     start: FourierGait | None = None
     """Where the search starts (default: the best of :func:`scan_starts`)."""
     winding: bool = True

@@ -14,6 +14,8 @@ POPULATION = 12
 GENERATIONS = 20
 SIGMA = 0.08
 """CMA-ES's initial step in the [0, 1] code."""
+SEED = 1
+"""CMA-ES's seed (a seed reproduces a search exactly)."""
 CLEARANCE = 0.01
 """Least leg-mass height above the floor, m."""
 TRACKING_ERROR = 0.2

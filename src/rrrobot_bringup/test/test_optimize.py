@@ -164,8 +164,8 @@ def test_the_commands_defaults_are_the_searchs() -> None:
     args = build_parser().parse_args(["optimize", "--name", "g"])
     space, settings = FourierSpace(), Settings(name="g", objective=Objective())
     assert (args.harmonics, tuple(args.period_range)) == (space.harmonics, space.period_range)
-    assert (args.population, args.generations, args.sigma, args.robustness) == (
-        settings.population, settings.generations, settings.sigma, settings.robustness)
+    assert (args.population, args.generations, args.sigma, args.seed, args.robustness) == (
+        settings.population, settings.generations, settings.sigma, settings.seed, settings.robustness)
     assert (args.clearance, args.tracking_error) == (Limits().clearance, Limits().tracking_error)
     assert (args.settle, args.measure) == (Window().settle, Window().measure)
     assert Limits() == Limits(max_leg_speed=SIMULATOR["max_leg_speed"].default,
