@@ -96,7 +96,11 @@ def test_rollouts_in_worker_processes_equal_rollouts_here() -> None:
 
 def test_rollouts_on_a_local_ray_instance_equal_the_local_run() -> None:
     pytest.importorskip("ray")
-    rollouts = batch()[:2]
+    from rrrobot_gaits.library import dump_gait_file, export_gait_file
+
+    carried = export_gait_file("gait3")  # a gait that comes with its rollout, read on the worker
+    config = RunConfig.from_cli(["model:=roll_yaw", f"gait:={carried.name}", "cycles:=0"], [])
+    rollouts = [*batch()[:2], Rollout(config, 2.0, gait_file=dump_gait_file(carried))]
     assert run_rollouts(rollouts, ray_address="local") == run_rollouts(rollouts, workers=1)
 
 
