@@ -22,6 +22,8 @@ from numpy.typing import NDArray
 from rrrobot_bringup.config import RunConfig
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits import pd
+from rrrobot_gaits.gaits import GaitError
+from rrrobot_gaits.library import GaitLibrary
 from rrrobot_msgs_py.numba_cache import drop_stale
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import kernels, rolling
@@ -85,10 +87,8 @@ def closed_loop(model: int, dof: int, state: NDArray[np.float64], reference: NDA
     efforts[0, 1] = 0.0
     if rolling:
         smoothing = kernels.smoothing_speed(coulomb, initial_step, leg_inertia)
+        # Simulation.reset has already checked the contact at rest (it raises AssumptionError).
         figures = kernels.observe(x, 0.0, 0.0, drive, smoothing, parameters, specific_forces[0])
-        if not kernels.contact_holds(figures):
-            _keep(figures, broken)
-            return ASSUMPTION, 0, 0.0
         friction_ratios[0] = figures[1] / figures[0]
     leg = 5 if rolling else dof - 2
     leg_rate = n - 2
@@ -169,17 +169,23 @@ class Trajectory:
     """Why the run ended early (the rolling model's assumptions broke: which and when)."""
 
 
-def simulate(config: RunConfig, duration: float) -> Trajectory:
+def simulate(config: RunConfig, duration: float, gait_library: GaitLibrary | None = None) -> Trajectory:
     """The closed loop of ``config`` for ``duration`` sim seconds in one compiled call.
 
     Raises what the step-by-step run raises: DivergenceError for a state the integrator
     cannot follow, AssumptionError if the rolling model is broken at rest; an assumption
-    broken later ends the run (``stopped`` says which and when).
+    broken later ends the run (``stopped`` says which and when). A run to a ``goal`` steers
+    on the odometry's estimate, which this loop does not compute: GaitError (``run_offline``
+    runs those step by step). A library gait comes from ``gait_library`` (default: the
+    configured library).
     """
-    simulation = sim_configure.simulation(config.simulator, config.initial_legs())
+    if config.gait["goal"]:
+        raise GaitError(f"the compiled loop runs gaits open loop; goal {list(config.gait['goal'])} "
+                        "steers on the odometry: run it with run_offline (rrrobot simulate)")
+    simulation = sim_configure.simulation(config.simulator, config.initial_legs(gait_library))
     model = simulation.model
     state = simulation.state
-    controller = gait_configure.controller(config.gait)
+    controller = gait_configure.controller(config.gait, gait_library)
     controller.command(0.0, state.legs, state.leg_rates)  # starts the gait from the pose, as at t = 0
     step_ns = config.step_ns
     samples = round(duration * NANOSECONDS / step_ns) + 1

@@ -2,16 +2,17 @@
 
 The search space is a Fourier gait (:class:`rrrobot_gaits.periodic.FourierGait`) with
 ``harmonics`` harmonics per leg and a period, coded in [0, 1]^n (:class:`FourierSpace`). Each
-candidate is written as a gait file and run through the offline closed loop as a library gait
-(:mod:`rrrobot_bringup.gait_eval`), on every core; its score is the :class:`Objective` (m/s:
-speed along a direction, yaw rate times ``yaw_length`` for turning, or a weighted mix) minus
-penalties for what the hardware and the model do not allow (:class:`Limits`): legs faster than
-``max_leg_speed``, leg masses closer to the floor than ``clearance`` or inside the hull, more
-friction than ``friction_coefficient``, legs off their reference by more than
-``tracking_error`` (the torque saturating at ``torque_limit``: the commanded torque is always
-clipped to it, so a gait the motors cannot follow shows as tracking error). A run that lifts
-off, tips over or puts a leg through the floor scores :data:`BROKEN`. CMA-ES (``cma``) is
-seeded, and every evaluation is deterministic, so a seed reproduces a run exactly.
+candidate is a gait file, sent with its rollout and run through the offline closed loop as a
+library gait (:mod:`rrrobot_bringup.gait_eval`), on every core or a Ray cluster; its score is
+the :class:`Objective` (m/s: speed along a direction, yaw rate times ``yaw_length`` for
+turning, or a weighted mix) minus penalties for what the hardware and the model do not allow
+(:class:`Limits`): legs faster than ``max_leg_speed``, leg masses closer to the floor than
+``clearance`` or inside the hull, more friction than ``friction_coefficient``, legs off their
+reference by more than ``tracking_error`` (the torque saturating at ``torque_limit``: the
+commanded torque is always clipped to it, so a gait the motors cannot follow shows as tracking
+error). A run that lifts off, tips over or puts a leg through the floor scores :data:`BROKEN`.
+CMA-ES (``cma``) is seeded, and every evaluation is deterministic, so a seed reproduces a run
+exactly.
 """
 
 from __future__ import annotations
@@ -24,11 +25,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rrrobot_bringup import search_defaults
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.gait_eval import Evaluator, Metrics, Window
 from rrrobot_gaits.gaits import GaitError
 from rrrobot_gaits.library import GaitFile
 from rrrobot_gaits.periodic import FourierGait
+from rrrobot_msgs_py.parameters import SIMULATOR
 
 BROKEN = -1.0
 """Score of a run that broke the model's assumptions (m/s: far below any gait's)."""
@@ -46,9 +49,9 @@ class FourierSpace:
     The period is rounded to whole control steps (``step``), so cycle boundaries fall on samples.
     """
 
-    harmonics: int = 2
+    harmonics: int = search_defaults.HARMONICS
     turns: tuple[int, int] = (0, 0)
-    period_range: tuple[float, float] = (0.4, 3.0)
+    period_range: tuple[float, float] = search_defaults.PERIOD_RANGE
     amplitude: float = 1.5
     mean_range: tuple[float, float] = (-math.pi / 2, 3 * math.pi / 2)
     ramp_time: float = 1.0
@@ -163,11 +166,11 @@ class Objective:
 class Limits:
     """The constraints, as bounds on :class:`Metrics` (SI units)."""
 
-    max_leg_speed: float = 10.0
-    clearance: float = 0.01
-    friction_coefficient: float = 0.5
-    tracking_error: float = 0.2
-    leg_length: float = 0.1
+    max_leg_speed: float = SIMULATOR["max_leg_speed"].default
+    clearance: float = search_defaults.CLEARANCE
+    friction_coefficient: float = SIMULATOR["friction_coefficient"].default
+    tracking_error: float = search_defaults.TRACKING_ERROR
+    leg_length: float = SIMULATOR["leg_length"].default
 
     def violations(self, m: Metrics) -> dict[str, float]:
         """Relative violation of each constraint (0 where it holds)."""
@@ -211,15 +214,25 @@ class Settings:
     space: FourierSpace = FourierSpace()
     limits: Limits = Limits()
     window: Window = field(default_factory=Window)
-    population: int = 12
-    generations: int = 20
-    sigma: float = 0.08
-    seed: int = 1
+    population: int = search_defaults.POPULATION
+    generations: int = search_defaults.GENERATIONS
+    sigma: float = search_defaults.SIGMA
+    seed: int = search_defaults.SEED
     start: FourierGait | None = None
     """Where the search starts (default: the best of :func:`scan_starts`)."""
     winding: bool = True
     """Whether the scan offers winding gaits (legs that turn on): False for legs whose joints
     cannot turn without limit."""
+
+    robustness: float = search_defaults.ROBUSTNESS
+    """Relative change of each body parameter in the winner's robustness check (:func:`verify`)."""
+
+    def __post_init__(self) -> None:
+        if not (self.population >= 2 and self.generations >= 1 and self.sigma > 0.0
+                and self.robustness >= 0.0):
+            raise GaitError(f"bad search: population {self.population} (>= 2), generations "
+                            f"{self.generations} (>= 1), sigma {self.sigma} (> 0), robustness "
+                            f"{self.robustness} (>= 0)")
 
 
 @dataclass
@@ -300,33 +313,33 @@ def optimize(settings: Settings, config: RunConfig, *, workers: int | None = Non
     def reporter(offset: int) -> Callable[[int], None]:
         return lambda k: progress(offset + k, total) if progress is not None else None
 
-    with Evaluator(config, settings.window, workers, ray_address) as evaluator:
-        if settings.start is None:
-            best = scan_starts(settings, evaluator, done=reporter(0))
-        else:  # the start itself is a candidate: the search never returns worse
-            metrics = evaluator.map([GaitFile(settings.name, settings.start)], done=reporter(0))
-            score = total_score(settings.objective, settings.limits, metrics[0])
-            best = Candidate(settings.start, metrics[0], score, settings.limits.feasible(metrics[0]))
-        count = scan
-        start = settings.start or best.gait
-        space = replace(space, turns=start.turns)  # the start's winding is kept
-        es = cma.CMAEvolutionStrategy(list(space.encode(start)), settings.sigma, {
-            "seed": settings.seed, "popsize": settings.population, "bounds": [0.0, 1.0],
-            "maxiter": settings.generations, "verbose": -9, "CMA_stds": space.steps})
-        for _ in range(settings.generations):
-            codes = es.ask()
-            gaits = [space.decode(x, settings.name) for x in codes]
-            metrics = evaluator.map([GaitFile(settings.name, g) for g in gaits], done=reporter(count))
-            count += len(gaits)
-            scores = [total_score(settings.objective, settings.limits, m) for m in metrics]
-            es.tell(codes, [-s for s in scores])
-            for g, m, s in zip(gaits, metrics, scores, strict=True):
-                feasible = settings.limits.feasible(m)
-                # Feasible beats infeasible; among equals, the higher score.
-                if best is None or (feasible, s) > (best.feasible, best.score):
-                    best = Candidate(g, m, s, feasible)
-            history.best.append(max(scores))
-            history.best_feasible.append(best.score if best is not None and best.feasible else math.nan)
+    evaluator = Evaluator(config, settings.window, workers, ray_address)
+    if settings.start is None:
+        best = scan_starts(settings, evaluator, done=reporter(0))
+    else:  # the start itself is a candidate: the search never returns worse
+        metrics = evaluator.map([GaitFile(settings.name, settings.start)], done=reporter(0))
+        score = total_score(settings.objective, settings.limits, metrics[0])
+        best = Candidate(settings.start, metrics[0], score, settings.limits.feasible(metrics[0]))
+    count = scan
+    start = settings.start or best.gait
+    space = replace(space, turns=start.turns)  # the start's winding is kept
+    es = cma.CMAEvolutionStrategy(list(space.encode(start)), settings.sigma, {
+        "seed": settings.seed, "popsize": settings.population, "bounds": [0.0, 1.0],
+        "maxiter": settings.generations, "verbose": -9, "CMA_stds": space.steps})
+    for _ in range(settings.generations):
+        codes = es.ask()
+        gaits = [space.decode(x, settings.name) for x in codes]
+        metrics = evaluator.map([GaitFile(settings.name, g) for g in gaits], done=reporter(count))
+        count += len(gaits)
+        scores = [total_score(settings.objective, settings.limits, m) for m in metrics]
+        es.tell(codes, [-s for s in scores])
+        for g, m, s in zip(gaits, metrics, scores, strict=True):
+            feasible = settings.limits.feasible(m)
+            # Feasible beats infeasible; among equals, the higher score.
+            if best is None or (feasible, s) > (best.feasible, best.score):
+                best = Candidate(g, m, s, feasible)
+        history.best.append(max(scores))
+        history.best_feasible.append(best.score if best is not None and best.feasible else math.nan)
     assert best is not None
     return Outcome(best, history, count)
 
@@ -344,9 +357,11 @@ def describe_metrics(m: Metrics) -> dict[str, Any]:
 
 CHECK_WINDOW = Window(settle=6.0, measure=12.0)
 """The re-simulation's window: twice the settling, three times the measurement of the search."""
-MATCH_TOLERANCE = 1e-6
+MATCH_TOLERANCE = 0.0
 """Largest relative difference accepted between the search's evaluation (the compiled batched
-rollouts) and the step-by-step single-run simulator's over the same window."""
+rollouts) and the step-by-step single-run simulator's over the same window: none, since the
+compiled loop does the same operations in the same order (their bags are byte-identical), so
+any difference is a bug."""
 
 
 @dataclass
@@ -381,12 +396,14 @@ class Verified:
 
 
 def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: str, *,
-           window: Window | None = None, robustness: float = 0.1,
+           window: Window | None = None, robustness: float = Settings.robustness,
            workers: int | None = None, ray_address: str | None = None) -> Verified:
     """Re-simulate ``gait_file`` in the step-by-step single-run simulator over the search's
     ``window`` and over :data:`CHECK_WINDOW` (whose figures become the file's
     ``performance``), and measure it on bodies with each body parameter ``robustness``
-    (relative) above and below its value (on the rollouts)."""
+    (relative) above and below its value (on the rollouts, over the search's ``window``)."""
+    if not robustness >= 0.0:
+        raise GaitError(f"robustness must be >= 0 (a relative change), got {robustness}")
     import tempfile
     from dataclasses import replace
     from pathlib import Path
@@ -399,8 +416,9 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
         with_body,
     )
 
+    window = window or Window()
     with tempfile.TemporaryDirectory(prefix="rrrobot-verify-") as directory:
-        replay, _ = run_gait_file(gait_file, config, window or Window(), Path(directory))
+        replay, _ = run_gait_file(gait_file, config, window, Path(directory))
         check, run = run_gait_file(gait_file, config, CHECK_WINDOW, Path(directory))
     body = resolved_body(config)
     labels, configs = [], []
@@ -408,8 +426,8 @@ def verify(gait_file: GaitFile, search: Metrics, config: RunConfig, objective: s
         for sign in (+1, -1):
             labels.append(f"{name} {sign * robustness:+.0%}")
             configs.append(with_body(config, **{name: body[name] * (1 + sign * robustness)}))
-    with Evaluator(config, Window(), workers, ray_address) as evaluator:
-        perturbed = evaluator.map([gait_file] * len(configs), configs)
+    evaluator = Evaluator(config, window, workers, ray_address)  # the search's window
+    perturbed = evaluator.map([gait_file] * len(configs), configs)
     performance = check.performance(measured_parameters(config), objective)
     return Verified(replace(gait_file, performance=performance), search, replay, check,
                     dict(zip(labels, perturbed, strict=True)), run)
@@ -440,7 +458,8 @@ def report(verified: Verified, out: Any, history: History | None = None,
             "single-run simulator, long window (the file's performance)": verified.check},
         "Agreement": f"The step-by-step single-run simulator and the optimiser's batched rollouts "
                      f"over the same window differ by {verified.mismatch:.2e} (relative; accepted "
-                     f"up to {MATCH_TOLERANCE:.0e}); the longer window ({CHECK_WINDOW.settle:g} s "
+                     f"up to {MATCH_TOLERANCE:.2e}: the same operations in the same order); "
+                     f"the longer window ({CHECK_WINDOW.settle:g} s "
                      f"settling, {CHECK_WINDOW.measure:g} s measured) differs from the search's "
                      f"by {verified.settling:.2%}: what the short window's settling leaves in.",
     }

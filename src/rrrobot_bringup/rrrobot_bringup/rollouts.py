@@ -45,12 +45,20 @@ class Rollout:
     """One run: every parameter in ``config``, ``duration`` sim seconds.
 
     ``sample_every`` > 0 returns every ``sample_every``-th lockstep sample of the run (its
-    columns, see :data:`SAMPLE_COLUMNS`), 0 none.
+    columns, see :data:`SAMPLE_COLUMNS`), 0 none. A rollout runs a gait open loop (the compiled
+    loop): a ``goal`` in ``config`` is refused (GaitError) when it runs.
+
+    ``gait_file`` is the text of a gait file (``rrrobot_gaits.library.dump_gait_file``) that
+    comes with the rollout: read where the rollout runs, it is the only library gait the run
+    selects from (``config``'s ``gait`` names it), so the run needs no file of this machine's
+    (a Ray cluster's nodes see neither its directories nor its library). Empty: the gait comes
+    from ``config`` as ``rrrobot simulate`` finds it (built-in, ``gait_path``, installed).
     """
 
     config: RunConfig
     duration: float
     sample_every: int = 0
+    gait_file: str = ""
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.duration) and self.duration > 0.0):
@@ -68,7 +76,10 @@ class RolloutResult:
     yaw, eq. (5)'s translation; the rolling model's true and rest-equivalent translation...)
     without its wall-clock ``real_time_factor``;
     ``samples`` the decimated columns (empty unless asked for); ``stopped`` why the run ended
-    early (the rolling model's assumptions broke), else None.
+    early (the rolling model's assumptions broke), else None. A run that never got going
+    (the rolling model broken at rest) or that diverged (a state the integrator cannot follow,
+    not a tip-over) has only ``stopped``, the error's words: empty ``final_state``, ``summary``
+    and ``samples``.
     """
 
     final_state: tuple[float, ...]
@@ -80,8 +91,18 @@ class RolloutResult:
 def run_rollout(rollout: Rollout) -> RolloutResult:
     """One rollout, here (what every worker runs)."""
     from rrrobot_bringup import closed_loop, offline
+    from rrrobot_sim.rolling import AssumptionError
+    from rrrobot_sim.simulation import DivergenceError
 
-    trajectory = closed_loop.simulate(rollout.config, rollout.duration)
+    gait_library = None
+    if rollout.gait_file:
+        from rrrobot_gaits.library import GaitLibrary, parse_gait_file
+
+        gait_library = GaitLibrary((), [parse_gait_file(rollout.gait_file, "the rollout's gait file")])
+    try:
+        trajectory = closed_loop.simulate(rollout.config, rollout.duration, gait_library)
+    except (DivergenceError, AssumptionError) as exc:  # this run is over, not the whole batch
+        return RolloutResult(final_state=(), summary={}, stopped=str(exc))
     result = offline.result_of(rollout.config, trajectory)
     samples: dict[str, NDArray[np.float64]] = {}
     if rollout.sample_every:
@@ -125,15 +146,15 @@ def run_rollouts(rollouts: Sequence[Rollout], *, workers: int | None = None,
     count = os.cpu_count() or 1 if workers is None else workers
     if count < 1:
         raise ValueError(f"workers must be >= 1, got {count}")
-    count = min(count, len(rollouts))
-    if count == 1:
+    if count == 1 or len(rollouts) == 1:
         return _run_chunk(rollouts)
     first: list[RolloutResult] = []
     if count not in _POOLS:
         # One rollout here first: the workers are forked from this process and so start with
         # the compiled kernels loaded, instead of each loading them (about 0.5 s).
         first, rollouts = [run_rollout(rollouts[0])], rollouts[1:]
-    # Several chunks per worker, so that uneven rollouts still keep every worker busy.
+    # Several chunks per worker, so that uneven rollouts still keep every worker busy (a batch
+    # smaller than that is one rollout a chunk, on the same pool: one pool per worker count).
     chunks = _chunks(rollouts, 4 * count)
     return first + [result for chunk in _pool(count).map(_run_chunk, chunks) for result in chunk]
 

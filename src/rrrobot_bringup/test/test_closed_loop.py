@@ -96,7 +96,11 @@ def test_rollouts_in_worker_processes_equal_rollouts_here() -> None:
 
 def test_rollouts_on_a_local_ray_instance_equal_the_local_run() -> None:
     pytest.importorskip("ray")
-    rollouts = batch()[:2]
+    from rrrobot_gaits.library import dump_gait_file, export_gait_file
+
+    carried = export_gait_file("gait3")  # a gait that comes with its rollout, read on the worker
+    config = RunConfig.from_cli(["model:=roll_yaw", f"gait:={carried.name}", "cycles:=0"], [])
+    rollouts = [*batch()[:2], Rollout(config, 2.0, gait_file=dump_gait_file(carried))]
     assert run_rollouts(rollouts, ray_address="local") == run_rollouts(rollouts, workers=1)
 
 
@@ -106,3 +110,44 @@ def test_bad_rollouts_are_refused_in_one_line() -> None:
         Rollout(config, 0.0)
     with pytest.raises(ValueError, match="workers must be >= 1"):
         run_rollouts([Rollout(config, 0.1)], workers=0)
+
+
+def test_a_smaller_batch_reuses_the_pool_of_its_worker_count() -> None:
+    from rrrobot_bringup import rollouts
+
+    run_rollouts(batch()[:4], workers=3)
+    pools = dict(rollouts._POOLS)
+    assert run_rollouts(batch()[:2], workers=3) == run_rollouts(batch()[:2], workers=1)
+    assert pools == rollouts._POOLS and 3 in pools  # no pool of 2 workers beside the pool of 3
+
+
+def test_a_diverging_or_broken_rollout_ends_only_itself() -> None:
+    diverging = RunConfig.from_cli(["model:=yaw", "gait:=yaw_bracket", "cycles:=1", "leg_mass:=0.0001",
+                                    "torque_limit:=100", "max_leg_speed:=1000", "kp:=1000"], [])
+    broken_at_rest = RunConfig.from_cli(["model:=rolling", "gait:=gait3", "leg_length:=0.3",
+                                         "initial_leg_angles:=[-1.5708, -1.5708]"], [])
+    good = batch()[0]
+    results = run_rollouts([Rollout(diverging, 0.5), Rollout(broken_at_rest, 0.5), good], workers=1)
+    assert results[0].stopped is not None and "beyond what the integrator can follow" in results[0].stopped
+    assert results[1].stopped == "leg 1 through the floor at t = 0.000 s (its mass 100.0 mm below)"
+    assert results[0].summary == results[1].summary == {} and results[0].final_state == ()
+    assert results[2] == run_rollouts([good], workers=1)[0]
+    # The optimiser and the sweep score such a run as broken and go on.
+    from rrrobot_bringup.gait_eval import Evaluator, Window, base_config
+    from rrrobot_bringup.optimize import BROKEN, Limits, Objective, total_score
+    from rrrobot_gaits.library import export_gait_file
+
+    body = base_config(["leg_length:=0.3", "initial_leg_angles:=[-1.5708, -1.5708]"])
+    evaluator = Evaluator(body, Window(settle=0.5, measure=0.5), workers=1)
+    [metrics] = evaluator.map([export_gait_file("gait3")])
+    assert metrics.stopped is not None and metrics.stopped.startswith("leg 1 through the floor")
+    assert total_score(Objective(), Limits(), metrics) == BROKEN and not Limits().feasible(metrics)
+
+
+def test_a_rollout_to_a_goal_is_refused_in_one_line() -> None:
+    from rrrobot_gaits.gaits import GaitError
+
+    config = RunConfig.from_cli(["model:=rolling", "goal:=[0.01, 0.0]"], [])
+    with pytest.raises(GaitError, match=r"^the compiled loop runs gaits open loop; goal \[0.01, 0.0\]"):
+        run_rollouts([Rollout(config, 0.1)], workers=1)
+    assert run_offline(config, 0.1).goal_outcome is not None  # run_offline steps it instead

@@ -77,13 +77,35 @@ def test_mirrored_gaits_move_as_the_mirror_images() -> None:
     cases = {(True, False): (1, -1, -1), (False, True): (-1, 1, -1), (True, True): (-1, -1, 1)}
     files = [GaitFile(f"m{i}", mirrored(SIDEWAYS, f"m{i}", swap_legs=s, reflect_x=r))
              for i, (s, r) in enumerate(cases)]
-    with Evaluator(config, SHORT, workers=1) as evaluator:
-        original, *images = evaluator.map([base, *files])
+    evaluator = Evaluator(config, SHORT, workers=1)
+    original, *images = evaluator.map([base, *files])
     assert original.velocity[1] > 2e-4  # left, 0.4 mm/s: 40 x Gait 3
     for (sx, sy, syaw), m in zip(cases.values(), images, strict=True):
         assert m.velocity[0] == pytest.approx(sx * original.velocity[0], rel=1e-6, abs=1e-12)
         assert m.velocity[1] == pytest.approx(sy * original.velocity[1], rel=1e-6)
         assert m.yaw_rate == pytest.approx(syaw * original.yaw_rate, rel=1e-6, abs=1e-12)
+
+
+def test_a_candidate_travels_with_its_rollout(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The evaluator's rollouts name no directory: a Ray node runs the gait it was sent."""
+    from rrrobot_bringup import rollouts
+    from rrrobot_bringup.gait_eval import gait_config
+    from rrrobot_bringup.offline import run_offline, summary
+
+    sent: list[rollouts.Rollout] = []
+    run = rollouts.run_rollouts
+    monkeypatch.setattr(rollouts, "run_rollouts", lambda batch, **kw: sent.extend(batch) or run(batch, **kw))
+    gait_file = GaitFile("sideways", SIDEWAYS)
+    config = base_config()
+    [metrics] = Evaluator(config, SHORT, workers=1).map([gait_file])
+    [rollout] = sent
+    assert rollout.config.gait["gait_path"] == "" and rollout.gait_file
+    # The same run as rrrobot simulate of the file in a gait directory.
+    single = run_offline(gait_config(gait_file, config, tmp_path), rollout.duration, stepwise=True)
+    expected = summary(single)
+    del expected["real_time_factor"]
+    assert run([rollout], workers=1)[0].summary == expected
+    assert metrics.velocity[1] > 2e-4
 
 
 def test_objectives_and_limits() -> None:
@@ -122,6 +144,39 @@ def test_fourier_space_codes_round_trip() -> None:
     assert not any(any(g.turns) for g in scan_gaits(space, "s", winding=False))
 
 
+def test_bad_search_settings_are_refused_before_any_run(capsys: pytest.CaptureFixture[str]) -> None:
+    from rrrobot_bringup.cli import main
+
+    objective = Objective()
+    for bad in ({"population": 1}, {"generations": 0}, {"sigma": 0.0}, {"robustness": -0.1}):
+        with pytest.raises(GaitError, match=r"^bad search: population"):
+            Settings(name="g", objective=objective, **bad)  # type: ignore[arg-type]
+    assert main(["optimize", "--name", "g", "--population", "1", "--workers", "1", "-q"]) == 2
+    assert capsys.readouterr().err.startswith("rrrobot optimize: error: bad search: population 1 (>= 2)")
+
+
+def test_the_commands_defaults_are_the_searchs() -> None:
+    import inspect
+
+    from rrrobot_bringup.cli import build_parser
+    from rrrobot_msgs_py.parameters import SIMULATOR
+
+    args = build_parser().parse_args(["optimize", "--name", "g"])
+    space, settings = FourierSpace(), Settings(name="g", objective=Objective())
+    assert (args.harmonics, tuple(args.period_range)) == (space.harmonics, space.period_range)
+    assert (args.population, args.generations, args.sigma, args.seed, args.robustness) == (
+        settings.population, settings.generations, settings.sigma, settings.seed, settings.robustness)
+    assert (args.clearance, args.tracking_error) == (Limits().clearance, Limits().tracking_error)
+    assert (args.settle, args.measure) == (Window().settle, Window().measure)
+    assert Limits() == Limits(max_leg_speed=SIMULATOR["max_leg_speed"].default,
+                              friction_coefficient=SIMULATOR["friction_coefficient"].default,
+                              leg_length=SIMULATOR["leg_length"].default)
+    args = build_parser().parse_args(["sweep"])
+    defaults = inspect.signature(sweep).parameters
+    assert tuple(args.factors) == defaults["factors"].default
+    assert (args.population, args.generations) == defaults["budget"].default
+
+
 def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_path: Path) -> None:
     settings = Settings(name="left_test", objective=Objective(kind="translate", direction=(0.0, 1.0)),
                         space=FourierSpace(harmonics=1), window=SHORT, population=4, generations=2,
@@ -133,8 +188,10 @@ def test_optimize_is_reproducible_from_its_seed_and_improves_on_its_start(tmp_pa
     assert first.evaluations == 1 + 8 and first.best.feasible
     assert first.best.metrics.velocity[1] > 2e-4
     verified = verify(GaitFile("left_test", first.best.gait), first.best.metrics, config,
-                      "translate 0 1", window=SHORT, robustness=0.0, workers=1)
-    assert verified.mismatch < 1e-9  # the step-by-step simulator agrees with the rollouts
+                      "translate 0 1", window=SHORT, robustness=0.1, workers=1)
+    assert verified.mismatch == 0.0  # the step-by-step simulator agrees with the rollouts to the bit
+    assert len(verified.robustness) == 14  # each body parameter 10 % up and down, in the search's window
+    assert {m.cycles for m in verified.robustness.values()} == {verified.replay.cycles}
     assert verified.settling < 0.05  # and the short window with the long one
     paths = report(verified, tmp_path, first.history)
     loaded = load_gait_file(paths[0])
@@ -192,8 +249,8 @@ def test_the_library_does_what_its_files_say() -> None:
     assert {f.name for f in files} >= {"roll_forward", "roll_backward", "roll_left", "roll_right",
                                        "turn_left", "turn_right"}
     config = base_config()
-    with Evaluator(config, Window(), workers=2) as evaluator:
-        measured = evaluator.map(list(files))
+    evaluator = Evaluator(config, Window(), workers=2)
+    measured = evaluator.map(list(files))
     for f, m in zip(files, measured, strict=True):
         p = f.performance
         assert p is not None and p.parameters["pitch_damping"] == 1.0 and p.parameters["kp"] == 20.0

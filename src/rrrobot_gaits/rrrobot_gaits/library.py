@@ -410,15 +410,18 @@ def user_directories(gait_path: str = "") -> list[Path]:
 
 
 class GaitLibrary:
-    """Gait files by name from ``directories`` (earlier ones win a name both hold).
+    """Gait files by name: ``files`` given as such, then those of ``directories`` (earlier ones
+    win a name both hold).
 
     Files are read when the library is made; a bad file is refused then, with its line and
     the reason, so a typo is never a silently missing gait.
     """
 
-    def __init__(self, directories: Sequence[Path]) -> None:
+    def __init__(self, directories: Sequence[Path], files: Sequence[GaitFile] = ()) -> None:
         self.directories = tuple(directories)
         self._files: dict[str, GaitFile] = {}
+        for gait_file in files:
+            self._files.setdefault(gait_file.name, gait_file)
         for directory in self.directories:
             if not directory.is_dir():
                 raise GaitFileError(f"{directory}: gait directory does not exist")
@@ -452,25 +455,6 @@ class GaitLibrary:
     def with_performance(self) -> tuple[GaitFile, ...]:
         """The gait files that carry measured performance (what a steering layer chooses from)."""
         return tuple(f for f in self.files() if f.performance is not None)
-
-    def best_towards(self, direction: tuple[float, float],
-                     max_yaw_rate: float = math.inf) -> GaitFile | None:
-        """The gait whose velocity has the largest component along ``direction`` (base_link,
-        any length), among those turning slower than ``max_yaw_rate`` rad/s; None if no
-        gait moves that way at all."""
-        norm = math.hypot(*direction)
-        if not norm > 0.0:
-            raise GaitError("a direction needs a non-zero length")
-        best, best_speed = None, 0.0
-        for f in self.with_performance():
-            assert f.performance is not None
-            if abs(f.performance.yaw_rate) > max_yaw_rate:
-                continue
-            along = (f.performance.velocity[0] * direction[0]
-                     + f.performance.velocity[1] * direction[1]) / norm
-            if along > best_speed:
-                best, best_speed = f, along
-        return best
 
 
 def make_named_gait(name: str, *, cycles: int = 0, gait3: Gait3Settings | None = None,
