@@ -67,11 +67,19 @@ def _named(name: str, value: object) -> object:
     return ParameterMsg(name=name, value=value)
 
 
-def test_a_parameter_of_the_wrong_type_is_one_line_at_start_up(ros_env: dict[str, str]) -> None:
-    out = subprocess.run([sys.executable, "-m", GAIT, "--ros-args", "-p", "kp:=stiff"], env=ros_env,
+@pytest.mark.parametrize(("node", "assignment", "line"), [
+    (GAIT, "kp:=stiff", "gait_controller: kp must be a number, got 'stiff'"),
+    (GAIT, "kp:=-1.0", "gait_controller: kp=-1.0 is below its minimum 0.0 N m/rad"),
+    (GAIT, "gait:=moonwalk", "gait_controller: unknown gait 'moonwalk'; valid gaits: yaw_bracket"),
+    (SIM, "publish_rate:=0.0", "simulator: publish_rate=0.0 is below its minimum 1.0 Hz"),
+])
+def test_a_bad_parameter_is_one_line_at_start_up(ros_env: dict[str, str], node: str, assignment: str,
+                                                 line: str) -> None:
+    out = subprocess.run([sys.executable, "-m", node, "--ros-args", "-p", assignment], env=ros_env,
                          capture_output=True, text=True, timeout=60, check=False)
     assert out.returncode == 2
-    assert out.stderr.strip().splitlines() == ["gait_controller: kp must be a number, got 'stiff'"]
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(line), out.stderr
 
 
 def test_node_help_is_printed_not_ignored(ros_env: dict[str, str]) -> None:

@@ -73,7 +73,11 @@ class GaitControllerNode(Node):
         super().__init__("gait_controller", cli_args=cli_args)
         self.params = ParameterBinder(self, GAIT_CONTROLLER, self._on_parameters)
         v = self.params.values
-        self.controller = configure.controller(v)
+        try:  # an unknown gait or a bad gait file at start-up: one line, exit status 2
+            self.controller = configure.controller(v)
+            self.steering = configure.steering(v, self.controller.library or configure.library(v))
+        except GaitError as exc:
+            raise SystemExit(f"gait_controller: {exc}") from exc
         self.answers = AnswerPolicy(v["control_rate"], lockstep=bool(v["lockstep"]))
         self.diagnostics = Diagnostics(self, "rrrobot_gaits")
         # Never keep-all, even in lockstep: a keep-all writer here was seen to stop reaching
@@ -91,7 +95,6 @@ class GaitControllerNode(Node):
                                  qos_profile(LATCHED_PLAIN_READER), raw=True)
         self.create_subscription(msg_type(names.LEG_TARGETS), names.LEG_TARGETS, self._on_targets,
                                  topic_qos(names.LEG_TARGETS), raw=True)
-        self.steering = configure.steering(v, self.controller.library or configure.library(v))
         self._stamped_cmd_vel = bool(v["enable_stamped_cmd_vel"])
         cmd_vel_type = msg_type(names.CMD_VEL) if self._stamped_cmd_vel else \
             message_class(names.CMD_VEL_UNSTAMPED_TYPE)

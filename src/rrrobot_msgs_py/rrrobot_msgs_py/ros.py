@@ -220,6 +220,10 @@ class ParameterBinder:
             if name in overrides:
                 try:
                     overrides[name] = _as_declared_type(spec, overrides[name])
+                    # The range and choices in the table's words (rclpy's own refusal of an
+                    # out-of-range override is an exception from declare_parameter).
+                    given = overrides[name].value
+                    spec.validate(list(given) if spec.kind == "float_list" else given)
                 except ParameterValueError as exc:
                     raise SystemExit(f"{node.get_name()}: {exc}") from exc
             if spec.kind == "float_list" and not default:
