@@ -167,8 +167,15 @@ class _Reader:
 
 
 def _shown(node: yaml.Node) -> str:
-    return repr(node.value) if isinstance(node, yaml.ScalarNode) else (
-        "a list" if isinstance(node, yaml.SequenceNode) else "a mapping")
+    """What a node holds, as the file spells it: a number as written, a string quoted, a
+    short list in full, else its kind."""
+    if isinstance(node, yaml.ScalarNode):
+        return repr(node.value) if node.tag.endswith(":str") else str(node.value)
+    if isinstance(node, yaml.SequenceNode):
+        if len(node.value) <= 4 and all(isinstance(n, yaml.ScalarNode) for n in node.value):
+            return "[" + ", ".join(_shown(n) for n in node.value) + "]"
+        return "a list"
+    return "a mapping"
 
 
 _LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
