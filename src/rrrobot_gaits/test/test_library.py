@@ -112,7 +112,8 @@ BAD = [
     ("format: 1\nname: x\nperiod: [1\n", 4, "not YAML"),
     ("- 1\n- 2\n", 1, "must be a mapping"),
     ("format: 2\nname: x\nperiod: 1\nkeyframes: [[0, 0, 0], [0.5, 1, 1]]\n", 1, "format must be 1, got 2"),
-    ("format: 1\nname: x\nperiod: 1\nfourier:\n  mean: [0, 0]\n  turns: [0.5, 0]\n", 6,
+    ("format: 1\nname: x\nperiod: 1\nfourier:\n  mean: [0, 0]\n  turns: [0.5, 0]\n"
+     "  leg1: {cos: [0.1], sin: [0]}\n  leg2: {cos: [0.1], sin: [0]}\n", 6,
      "fourier.turns must be two integers, got [0.5, 0]"),
     ("format: 1\nname: x\nperiod: 1\nkeyframes: [[0, 0, 0], [0.5, 1, 1]]\nspeed: 3\n", 5,
      "unknown key 'speed'"),
