@@ -109,9 +109,6 @@ class RawPublisher:
         while True:
             try:
                 self._publisher.publish(data)
-                for reader in self._local:
-                    reader(data)
-                return True
             except RCLError as exc:
                 if deadline is None:
                     deadline = time.monotonic() + BLOCKED_PUBLISH_LIMIT
@@ -120,6 +117,11 @@ class RawPublisher:
                     continue
                 reason = str(exc).splitlines()[0]
                 break
+            else:
+                # Outside the retry: a reader's own error must not publish the sample twice.
+                for reader in self._local:
+                    reader(data)
+                return True
         self.failures += 1
         message = f"publishing {self._topic} failed ({reason})"
         if self._diagnostics is not None:
