@@ -6,16 +6,42 @@ changed (a regenerated model, a new drive law, a ``git pull``). :func:`drop_stal
 by each module with compiled functions before it defines them, naming every source file they
 are compiled from; when any of them differs from what the cache was made from, the caches of
 those modules are removed, and numba compiles them afresh on first use.
+
+Importing this module (each of those modules does, before its first compile or cache load)
+also has numba import its array-math lowering without probing SciPy's BLAS
+(:func:`skip_blas_probe`).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 STAMP_SUFFIX = ".numba-sources"
+BLAS_PROBE = "scipy.linalg.cython_blas"
+
+
+def skip_blas_probe() -> None:
+    """Import ``numba.np.arraymath`` with SciPy's BLAS out of reach.
+
+    numba's CPU target imports that module with its lowering registries at the first compile
+    or cache load, and the module imports scipy.linalg there and then to learn whether
+    np.cov and np.corrcoef may call BLAS: about 0.3 s (SciPy's array-API layer imports
+    numpy.f2py), a third of a cached kernel's first call, for a BLAS none of this project's
+    kernels calls. With that one import failing, numba computes those two functions with its
+    own loop; every other linear-algebra function still imports SciPy when it is compiled.
+    Nothing changes once numba's target or scipy.linalg is loaded.
+    """
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    sys.modules[BLAS_PROBE] = None  # type: ignore[assignment]  # None: the import raises ImportError
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        del sys.modules[BLAS_PROBE]
 
 
 def _cache_files(source: Path) -> list[Path]:
@@ -51,3 +77,6 @@ def drop_stale(module_file: str, sources: Sequence[str | Path]) -> None:
         stamp.write_text(digest.hexdigest())
     except OSError:
         return
+
+
+skip_blas_probe()
