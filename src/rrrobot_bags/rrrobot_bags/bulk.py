@@ -65,21 +65,6 @@ class _ArrayMessageIndex(MessageIndex):  # type: ignore[misc]  # mcap is untyped
         stream.finish_record()
 
 
-def _records(channel: ChannelRows) -> NDArray[np.uint8]:
-    """The MCAP message records of a channel's messages, one row each."""
-    count, size = channel.rows.shape
-    records = np.empty((count, MESSAGE_HEADER + size), dtype=np.uint8)
-    records[:, 0] = MESSAGE_OPCODE
-    records[:, 1:9] = np.full(count, size + MESSAGE_HEADER - 9, dtype="<u8").view(np.uint8).reshape(count, 8)
-    records[:, 9:11] = np.full(count, channel.channel_id, dtype="<u2").view(np.uint8).reshape(count, 2)
-    records[:, 11:15] = channel.sequence.astype("<u4").view(np.uint8).reshape(count, 4)
-    times = channel.log_time_ns.astype("<u8").view(np.uint8).reshape(count, 8)
-    records[:, 15:23] = times
-    records[:, 23:31] = times
-    records[:, 31:] = channel.rows
-    return records
-
-
 def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows]) -> None:
     """Add every message of ``channels`` to ``writer`` (chunked, ``chunk_size`` as the writer
     was made with), in the order of their ``sample`` and, within a sample, of ``channels``:
@@ -97,12 +82,13 @@ def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows
     buffer = np.empty(int(ends[-1]), dtype=np.uint8)
     start_of = np.empty(len(order), np.int64)
     start_of[order] = starts_in_order
-    from rrrobot_bags._scatter import scatter  # numba: only bulk writers pay for its import
+    from rrrobot_bags._scatter import write_records  # numba: only bulk writers pay for its import
 
     first = 0
     for channel in channels:
         count = len(channel.rows)
-        scatter(buffer, start_of[first:first + count], _records(channel))
+        write_records(buffer, start_of[first:first + count], MESSAGE_OPCODE, channel.channel_id,
+                      channel.sequence, channel.log_time_ns, channel.rows)
         first += count
     channel_ids = np.array([c.channel_id for c in channels])[which[order]]
     log_times = np.concatenate([c.log_time_ns for c in channels])[order]
