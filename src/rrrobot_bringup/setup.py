@@ -20,7 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'rrrobot = rrrobot_bringup.cli:main',
+            'rrrobot = rrrobot_bringup.cli:run',
             'robot_markers = rrrobot_bringup.marker_node:main',
         ],
     },

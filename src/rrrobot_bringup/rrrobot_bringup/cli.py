@@ -7,6 +7,7 @@ shows progress on long work.
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from collections.abc import Callable, Sequence
 from datetime import datetime
@@ -459,6 +460,19 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+def run() -> int:
+    """The ``rrrobot`` program: :func:`main`, then an exit that skips the garbage collector.
+
+    The interpreter's shutdown collects every object left, and numba's type registries are
+    hundreds of thousands of objects in cycles: 0.3-0.5 s after ``rrrobot simulate`` is done,
+    longer than the run. Every file is closed by then, so the collection would free only
+    memory the process returns on exit anyway; :func:`gc.freeze` leaves it out.
+    """
+    status = main()
+    gc.freeze()
+    return status
+
+
 def _is_user_error(exc: Exception) -> bool:
     from rrrobot_bags import BagError
     from rrrobot_bringup.launch import LaunchError
@@ -472,4 +486,4 @@ def _is_user_error(exc: Exception) -> bool:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run())
