@@ -4,8 +4,9 @@ message record of a channel laid out in place in the batch's buffer, header and 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
+
+from rrrobot_msgs_py.numba_cache import njit
 
 
 @njit(cache=True)

@@ -16,13 +16,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from rrrobot_bringup.config import RunConfig
 from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits import pd
-from rrrobot_msgs_py.numba_cache import drop_stale
+from rrrobot_msgs_py.numba_cache import drop_stale, njit
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import kernels, rolling
 from rrrobot_sim import simulation as simulation_module

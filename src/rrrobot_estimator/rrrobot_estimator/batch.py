@@ -5,12 +5,11 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from rrrobot_estimator import unicycle
 from rrrobot_estimator.unicycle import UnicycleOdometry
-from rrrobot_msgs_py.numba_cache import drop_stale
+from rrrobot_msgs_py.numba_cache import drop_stale, njit
 
 drop_stale(__file__, [unicycle.__file__])
 _step = njit(cache=True)(unicycle.unicycle_step)

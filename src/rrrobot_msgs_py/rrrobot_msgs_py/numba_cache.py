@@ -7,9 +7,8 @@ by each module with compiled functions before it defines them, naming every sour
 are compiled from; when any of them differs from what the cache was made from, the caches of
 those modules are removed, and numba compiles them afresh on first use.
 
-Importing this module (each of those modules does, before its first compile or cache load)
-also has numba import its array-math lowering without probing SciPy's BLAS
-(:func:`skip_blas_probe`).
+Those modules take numba's ``njit`` from here: importing this module loads numba without
+the optional imports a cached kernel's start need not pay for (:func:`_load_numba`).
 """
 
 from __future__ import annotations
@@ -17,31 +16,51 @@ from __future__ import annotations
 import hashlib
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
+from types import ModuleType
+from typing import cast
 
 STAMP_SUFFIX = ".numba-sources"
-BLAS_PROBE = "scipy.linalg.cython_blas"
 
 
-def skip_blas_probe() -> None:
-    """Import ``numba.np.arraymath`` with SciPy's BLAS out of reach.
-
-    numba's CPU target imports that module with its lowering registries at the first compile
-    or cache load, and the module imports scipy.linalg there and then to learn whether
-    np.cov and np.corrcoef may call BLAS: about 0.3 s (SciPy's array-API layer imports
-    numpy.f2py), a third of a cached kernel's first call, for a BLAS none of this project's
-    kernels calls. With that one import failing, numba computes those two functions with its
-    own loop; every other linear-algebra function still imports SciPy when it is compiled.
-    Nothing changes once numba's target or scipy.linalg is loaded.
-    """
-    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
-        return
-    sys.modules[BLAS_PROBE] = None  # type: ignore[assignment]  # None: the import raises ImportError
+@contextmanager
+def _unimportable(name: str) -> Iterator[None]:
+    """Within: ``import name`` raises ImportError, unless the module is imported already."""
+    blocked = name not in sys.modules
+    if blocked:
+        sys.modules[name] = None  # type: ignore[assignment]  # what the import system reads as "cannot"
     try:
-        import numba.np.arraymath  # noqa: F401
+        yield
     finally:
-        del sys.modules[BLAS_PROBE]
+        if blocked:
+            del sys.modules[name]
+
+
+def _load_numba() -> ModuleType:
+    """Import numba and its CPU target's array-math lowering without two optional imports
+    that cost a third of a cached kernel's start and that no kernel here uses.
+
+    - ``coverage`` (0.05 s), which numba imports to report compiled lines to a coverage run
+      in progress; a run in progress has imported it already, and then it is used.
+    - SciPy's BLAS: ``numba.np.arraymath``, imported with the target's registries at the
+      first compile or cache load, imports scipy.linalg there and then to learn whether
+      np.cov and np.corrcoef may call BLAS: 0.25 s (SciPy's array-API layer imports
+      numpy.f2py). With that one import failing numba computes those two with its own
+      loop; every other linear-algebra function still imports SciPy when it is compiled,
+      and nothing changes when scipy.linalg is imported already.
+    """
+    with _unimportable("coverage"):
+        import numba
+    with _unimportable("scipy.linalg.cython_blas"):
+        from numba.np import arraymath  # noqa: F401
+    return cast(ModuleType, numba)  # numba has no type information
+
+
+njit = _load_numba().njit
+"""numba's ``njit``: the modules with compiled functions import it from here, so that numba
+is loaded as :func:`_load_numba` says."""
 
 
 def _cache_files(source: Path) -> list[Path]:
@@ -77,6 +96,3 @@ def drop_stale(module_file: str, sources: Sequence[str | Path]) -> None:
         stamp.write_text(digest.hexdigest())
     except OSError:
         return
-
-
-skip_blas_probe()

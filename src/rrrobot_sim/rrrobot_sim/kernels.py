@@ -13,10 +13,9 @@ import math
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
-from rrrobot_msgs_py.numba_cache import drop_stale
+from rrrobot_msgs_py.numba_cache import drop_stale, njit
 from rrrobot_sim import _generated_dynamics_numba, _generated_rolling_numba, actuator, rolling, simulation
 from rrrobot_sim._generated_dynamics_numba import roll_yaw_rk4_steps, yaw_rk4_steps
 from rrrobot_sim._generated_rolling_numba import rolling_observation, rolling_rk4_steps
