@@ -26,24 +26,26 @@ STAMP_SUFFIX = ".numba-sources"
 
 
 @contextmanager
-def _unimportable(name: str) -> Iterator[None]:
-    """Within: ``import name`` raises ImportError, unless the module is imported already."""
-    blocked = name not in sys.modules
-    if blocked:
+def _unimportable(*names: str) -> Iterator[None]:
+    """Within: ``import name`` raises ImportError for each of ``names`` not imported already."""
+    blocked = [name for name in names if name not in sys.modules]
+    for name in blocked:
         sys.modules[name] = None  # type: ignore[assignment]  # what the import system reads as "cannot"
     try:
         yield
     finally:
-        if blocked:
+        for name in blocked:
             del sys.modules[name]
 
 
 def _load_numba() -> ModuleType:
-    """Import numba and its CPU target's array-math lowering without two optional imports
+    """Import numba and its CPU target's array-math lowering without three optional imports
     that cost a third of a cached kernel's start and that no kernel here uses.
 
     - ``coverage`` (0.05 s), which numba imports to report compiled lines to a coverage run
       in progress; a run in progress has imported it already, and then it is used.
+    - ``scipy`` (0.02 s), which numba imports to check that it is 1.0 or newer;
+      requirements.txt pins a newer one.
     - SciPy's BLAS: ``numba.np.arraymath``, imported with the target's registries at the
       first compile or cache load, imports scipy.linalg there and then to learn whether
       np.cov and np.corrcoef may call BLAS: 0.25 s (SciPy's array-API layer imports
@@ -51,7 +53,7 @@ def _load_numba() -> ModuleType:
       loop; every other linear-algebra function still imports SciPy when it is compiled,
       and nothing changes when scipy.linalg is imported already.
     """
-    with _unimportable("coverage"):
+    with _unimportable("coverage", "scipy"):
         import numba
     with _unimportable("scipy.linalg.cython_blas"):
         from numba.np import arraymath  # noqa: F401
