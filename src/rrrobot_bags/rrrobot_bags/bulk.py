@@ -85,8 +85,10 @@ def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows
     from rrrobot_bags._scatter import write_records  # numba: only bulk writers pay for its import
 
     first = 0
+    first_starts = []
     for channel in channels:
         count = len(channel.rows)
+        first_starts.append(int(start_of[first]))
         write_records(buffer, start_of[first:first + count], MESSAGE_OPCODE, channel.channel_id,
                       channel.sequence, channel.log_time_ns, channel.rows)
         first += count
@@ -95,7 +97,7 @@ def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows
     private: Any = writer
     builder = private._Writer__chunk_builder
     statistics = private._Writer__statistics
-    _count_statistics(statistics, channel_ids, log_times)
+    _count_statistics(statistics, channels, first_starts, log_times)
     position = 0
     total = len(order)
     while position < total:
@@ -110,7 +112,10 @@ def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows
         position = stop
 
 
-def _count_statistics(statistics: Any, channel_ids: NDArray[np.int64], log_times: NDArray[np.int64]) -> None:
+def _count_statistics(statistics: Any, channels: Sequence[ChannelRows], first_starts: list[int],
+                      log_times: NDArray[np.int64]) -> None:
+    """The writer's statistics as add_message would count ``channels``, whose first messages
+    are at ``first_starts`` in the batch."""
     first, last = int(log_times.min()), int(log_times.max())
     if statistics.message_count == 0:
         statistics.message_start_time = first
@@ -118,9 +123,8 @@ def _count_statistics(statistics: Any, channel_ids: NDArray[np.int64], log_times
         statistics.message_start_time = min(first, statistics.message_start_time)
     statistics.message_end_time = max(last, statistics.message_end_time)
     # Counted in the order of each channel's first message, as add_message fills the dict.
-    ids, first_seen, counts = np.unique(channel_ids, return_index=True, return_counts=True)
-    for k in np.argsort(first_seen).tolist():
-        statistics.channel_message_counts[int(ids[k])] += int(counts[k])
+    for k in np.argsort(first_starts, kind="stable").tolist():
+        statistics.channel_message_counts[channels[k].channel_id] += len(channels[k].rows)
     statistics.message_count += len(log_times)
 
 
