@@ -5,7 +5,8 @@ RK4 at 1 kHz, PD at 200 Hz; every figure beside MuJoCo's in the same run.
 Rows (wall seconds, real-time factor, speed relative to the MuJoCo anchors):
 
 - ``rrrobot simulate`` from the shell, as issue 10 states it: with the MCAP bag written, and
-  with ``--no-record``: process start, imports, the numba cache, the run, the bag;
+  with ``--no-record``: process start, imports, the numba cache, the run, the bag (best of
+  :data:`REPEATS`, as MuJoCo's Python loop);
 - in this process: ``offline.run_offline`` (compiled) with and without the bag;
 - the core loop alone: ``closed_loop.simulate`` (the gait's reference for the run, then the
   compiled closed loop: PD, zero-order hold, drive, RK4 with adaptive substeps);
@@ -45,6 +46,9 @@ ARGUMENTS = ["--model", "roll_yaw", "--gait", "gait3", "--cycles", "80", "--sett
              "-p", f"roll_damping:={DAMPING}", "-p", f"yaw_damping:={DAMPING}"]
 """Issue 10's command line."""
 RRROBOT = Path(sys.executable).with_name("rrrobot")
+REPEATS = 3
+"""The shell runs and MuJoCo's Python loop each count their best of this many: on a shared
+machine one sample of a 1-s run moves by half with the load, and both sides alike."""
 
 
 def config() -> RunConfig:
@@ -136,10 +140,14 @@ def run_mujoco_native(cfg: RunConfig, seconds: float) -> float:
 
 
 def shell(*extra: str) -> float:
-    start = time.perf_counter()
-    subprocess.run([str(RRROBOT), "simulate", *ARGUMENTS, "-q", *extra], check=True,
-                   stdout=subprocess.DEVNULL)
-    return time.perf_counter() - start
+    """The best of REPEATS wall times of ``rrrobot simulate`` as a new process."""
+    walls = []
+    for _ in range(REPEATS):
+        start = time.perf_counter()
+        subprocess.run([str(RRROBOT), "simulate", *ARGUMENTS, "-q", *extra], check=True,
+                       stdout=subprocess.DEVNULL)
+        walls.append(time.perf_counter() - start)
+    return min(walls)
 
 
 FIRST_CALL = """
@@ -192,7 +200,9 @@ def main() -> None:
                  run_offline(cfg, seconds, stepwise=True).wall_seconds, ""))
     anchors: dict[str, float] = {}
     try:
-        wall, roll, yaw = run_mujoco_python(cfg, seconds)
+        mujoco_runs = [run_mujoco_python(cfg, seconds) for _ in range(REPEATS)]
+        wall = min(run[0] for run in mujoco_runs)
+        _, roll, yaw = mujoco_runs[0]
         anchors = {"python": wall, "native": run_mujoco_native(cfg, seconds)}
         rows.append(("MuJoCo (a) Python loop + same PD", anchors["python"], ""))
         rows.append(("MuJoCo (b) mujoco.rollout, PD actuators", anchors["native"], ""))
