@@ -14,10 +14,13 @@ the optional imports a cached kernel's start need not pay for (:func:`_load_numb
 from __future__ import annotations
 
 import hashlib
+import importlib.abc
 import os
 import sys
+import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from importlib.machinery import ModuleSpec
 from pathlib import Path
 from types import ModuleType
 from typing import cast
@@ -25,17 +28,31 @@ from typing import cast
 STAMP_SUFFIX = ".numba-sources"
 
 
+class _Refuse(importlib.abc.MetaPathFinder):
+    """Fails the imports of ``names`` made by the thread that installed it; other threads (a
+    launcher loading the kernels in the background, say) import them as usual."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = names
+        self.thread = threading.get_ident()
+
+    def find_spec(self, fullname: str, path: Sequence[str] | None,
+                  target: ModuleType | None = None) -> ModuleSpec | None:
+        if fullname in self.names and threading.get_ident() == self.thread:
+            raise ModuleNotFoundError(f"{fullname} is left out while numba loads", name=fullname)
+        return None
+
+
 @contextmanager
 def _unimportable(*names: str) -> Iterator[None]:
-    """Within: ``import name`` raises ImportError for each of ``names`` not imported already."""
-    blocked = [name for name in names if name not in sys.modules]
-    for name in blocked:
-        sys.modules[name] = None  # type: ignore[assignment]  # what the import system reads as "cannot"
+    """Within: in this thread, ``import name`` raises ImportError for each of ``names`` not
+    imported already."""
+    refuse = _Refuse(names)
+    sys.meta_path.insert(0, refuse)
     try:
         yield
     finally:
-        for name in blocked:
-            del sys.modules[name]
+        sys.meta_path.remove(refuse)
 
 
 def _load_numba() -> ModuleType:
@@ -53,9 +70,8 @@ def _load_numba() -> ModuleType:
       loop; every other linear-algebra function still imports SciPy when it is compiled,
       and nothing changes when scipy.linalg is imported already.
     """
-    with _unimportable("coverage", "scipy"):
+    with _unimportable("coverage", "scipy", "scipy.linalg", "scipy.linalg.cython_blas"):
         import numba
-    with _unimportable("scipy.linalg.cython_blas"):
         from numba.np import arraymath  # noqa: F401
     return cast(ModuleType, numba)  # numba has no type information
 
