@@ -80,20 +80,22 @@ def _records(channel: ChannelRows) -> NDArray[np.uint8]:
     return records
 
 
-COMPILED_SCATTER_FROM = 20_000
-"""Rows from which a channel's records are copied by numba's loop (rrrobot_bags._scatter),
-below by Python's: a live recorder's half-second batch (about 100 rows a channel) costs it
-0.1 ms, where importing and loading numba would cost 0.8-1.5 s of CPU; a whole run's
-channels (20,000 rows per 100 s at 200 Hz) repay the load."""
+COMPILED_RECORDS_FROM = 20_000
+"""Rows from which a channel's records are written by numba's loop (rrrobot_bags._scatter),
+below by numpy and Python: a live recorder's half-second batch (about 100 rows a channel)
+costs them 0.1 ms, where importing and loading numba would cost 0.8-1.5 s of CPU; a whole
+run's channels (20,000 rows per 100 s at 200 Hz) repay the load."""
 
 
-def _scatter_rows(buffer: NDArray[np.uint8], starts: NDArray[np.int64], records: NDArray[np.uint8]) -> None:
-    """Copy ``records[i]`` to ``buffer[starts[i]:]`` for every row i."""
-    if len(records) >= COMPILED_SCATTER_FROM:
-        from rrrobot_bags._scatter import scatter  # numba: only large batches pay for its import
+def _write_records(buffer: NDArray[np.uint8], starts: NDArray[np.int64], channel: ChannelRows) -> None:
+    """Channel ``channel``'s message record i at ``buffer[starts[i]:]`` for every row i."""
+    if len(channel.rows) >= COMPILED_RECORDS_FROM:
+        from rrrobot_bags._scatter import write_records  # numba: only large batches pay for its import
 
-        scatter(buffer, starts, records)
+        write_records(buffer, starts, MESSAGE_OPCODE, channel.channel_id, channel.sequence,
+                      channel.log_time_ns, channel.rows)
         return
+    records = _records(channel)
     size = records.shape[1]
     for start, record in zip(starts.tolist(), records, strict=True):
         buffer[start:start + size] = record
@@ -117,16 +119,18 @@ def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows
     start_of = np.empty(len(order), np.int64)
     start_of[order] = starts_in_order
     first = 0
+    first_starts = []
     for channel in channels:
         count = len(channel.rows)
-        _scatter_rows(buffer, start_of[first:first + count], _records(channel))
+        first_starts.append(int(start_of[first]))
+        _write_records(buffer, start_of[first:first + count], channel)
         first += count
     channel_ids = np.array([c.channel_id for c in channels])[which[order]]
     log_times = np.concatenate([c.log_time_ns for c in channels])[order]
     private: Any = writer
     builder = private._Writer__chunk_builder
     statistics = private._Writer__statistics
-    _count_statistics(statistics, channel_ids, log_times)
+    _count_statistics(statistics, channels, first_starts, log_times)
     position = 0
     total = len(order)
     while position < total:
@@ -141,7 +145,10 @@ def add_messages(writer: Writer, chunk_size: int, channels: Sequence[ChannelRows
         position = stop
 
 
-def _count_statistics(statistics: Any, channel_ids: NDArray[np.int64], log_times: NDArray[np.int64]) -> None:
+def _count_statistics(statistics: Any, channels: Sequence[ChannelRows], first_starts: list[int],
+                      log_times: NDArray[np.int64]) -> None:
+    """The writer's statistics as add_message would count ``channels``, whose first messages
+    are at ``first_starts`` in the batch."""
     first, last = int(log_times.min()), int(log_times.max())
     if statistics.message_count == 0:
         statistics.message_start_time = first
@@ -149,9 +156,8 @@ def _count_statistics(statistics: Any, channel_ids: NDArray[np.int64], log_times
         statistics.message_start_time = min(first, statistics.message_start_time)
     statistics.message_end_time = max(last, statistics.message_end_time)
     # Counted in the order of each channel's first message, as add_message fills the dict.
-    ids, first_seen, counts = np.unique(channel_ids, return_index=True, return_counts=True)
-    for k in np.argsort(first_seen).tolist():
-        statistics.channel_message_counts[int(ids[k])] += int(counts[k])
+    for k in np.argsort(first_starts, kind="stable").tolist():
+        statistics.channel_message_counts[channels[k].channel_id] += len(channels[k].rows)
     statistics.message_count += len(log_times)
 
 

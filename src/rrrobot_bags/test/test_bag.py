@@ -306,19 +306,28 @@ def test_a_topic_in_rows_of_several_sizes_is_numbered_in_sample_order(tmp_path: 
     assert paths[0].read_bytes() == paths[1].read_bytes()
 
 
-def test_records_are_copied_alike_by_python_and_by_numba() -> None:
+def test_records_are_written_alike_by_python_and_by_numba() -> None:
     from rrrobot_bags import bulk
 
     rng = np.random.default_rng(3)
-    records = rng.integers(0, 256, size=(50, 7), dtype=np.uint8)
-    starts = np.arange(50, dtype=np.int64)[::-1] * 7 + 3
+    count, size = 50, 7
+    channel = bulk.ChannelRows(
+        channel_id=513, sample=np.arange(count, dtype=np.int64),
+        log_time_ns=rng.integers(0, 2**62, size=count, dtype=np.int64),
+        sequence=rng.integers(0, 2**32, size=count, dtype=np.int64),
+        rows=rng.integers(0, 256, size=(count, size), dtype=np.uint8))
+    record = bulk.MESSAGE_HEADER + size
+    starts = np.arange(count, dtype=np.int64)[::-1] * record + 3
     copies = []
-    for limit in (1, bulk.COMPILED_SCATTER_FROM):
-        buffer = np.zeros(360, np.uint8)
-        bulk.COMPILED_SCATTER_FROM, saved = limit, bulk.COMPILED_SCATTER_FROM
+    for limit in (1, bulk.COMPILED_RECORDS_FROM):
+        buffer = np.zeros(3 + count * record, np.uint8)
+        bulk.COMPILED_RECORDS_FROM, saved = limit, bulk.COMPILED_RECORDS_FROM
         try:
-            bulk._scatter_rows(buffer, starts, records)
+            bulk._write_records(buffer, starts, channel)
         finally:
-            bulk.COMPILED_SCATTER_FROM = saved
+            bulk.COMPILED_RECORDS_FROM = saved
         copies.append(buffer)
-    assert (copies[0] == copies[1]).all() and copies[0][3:10].tolist() == records[-1].tolist()
+    assert (copies[0] == copies[1]).all()
+    last = copies[0][3:3 + record]  # the last message's record comes first
+    assert last[0] == bulk.MESSAGE_OPCODE and last[bulk.MESSAGE_HEADER:].tolist() == channel.rows[-1].tolist()
+    assert int.from_bytes(last[11:15].tobytes(), "little") == channel.sequence[-1]

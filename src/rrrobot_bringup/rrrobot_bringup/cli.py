@@ -7,6 +7,7 @@ shows progress on long work.
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from collections.abc import Callable, Sequence
 from datetime import datetime
@@ -758,14 +759,18 @@ def _is_user_error(exc: Exception) -> bool:
 
 
 def run() -> None:
-    """The ``rrrobot`` executable: :func:`main`, then exit with its status.
+    """The ``rrrobot`` executable: :func:`main`, then exit with its status, sparing what the
+    interpreter's shutdown would do after the work is done.
 
-    After ``rrrobot launch`` the process ends without the interpreter's teardown: by then the
-    bag and every log are closed and rclpy is shut down, and what is left is Fast DDS's
-    participant factory, whose destructor sleeps 100 ms at exit (a tenth of the bring-up
-    budget, paid after the work is done).
+    The shutdown collects every object left, and numba's type registries are hundreds of
+    thousands of objects in cycles: 0.3-0.5 s after ``rrrobot simulate``, longer than the run.
+    Every file is closed by then, so :func:`gc.freeze` leaves them out. After ``rrrobot
+    launch`` the process ends without the teardown at all: the bag and every log are closed
+    and rclpy is shut down, and what is left is Fast DDS's participant factory, whose
+    destructor sleeps 100 ms at exit (a tenth of the bring-up budget).
     """
     status = main()
+    gc.freeze()
     if sys.argv[1:2] == ["launch"]:
         import os
 

@@ -16,7 +16,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from rrrobot_bringup.config import RunConfig
@@ -24,7 +23,7 @@ from rrrobot_gaits import configure as gait_configure
 from rrrobot_gaits import pd
 from rrrobot_gaits.gaits import GaitError
 from rrrobot_gaits.library import GaitLibrary
-from rrrobot_msgs_py.numba_cache import drop_stale
+from rrrobot_msgs_py.numba_cache import drop_stale, njit
 from rrrobot_sim import configure as sim_configure
 from rrrobot_sim import kernels, rolling
 from rrrobot_sim import simulation as simulation_module
