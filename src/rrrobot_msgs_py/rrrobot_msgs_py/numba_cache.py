@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib.abc
-import os
 import sys
 import threading
 from collections.abc import Iterator, Sequence
@@ -81,36 +80,42 @@ njit = _load_numba().njit
 is loaded as :func:`_load_numba` says."""
 
 
-def _cache_files(source: Path) -> list[Path]:
-    """numba's index and data files of ``source``'s functions, where numba puts them."""
-    pattern = f"{source.stem}.*.nb[ic]"
-    found = list((source.parent / "__pycache__").glob(pattern))
-    custom = os.environ.get("NUMBA_CACHE_DIR")
-    if custom and Path(custom).is_dir():
-        found += [p for p in Path(custom).rglob(pattern) if source.parent.name in p.parts]
-    return found
+def _cache_directory(source: Path) -> Path | None:
+    """Where numba keeps the caches of ``source``'s functions: found by numba's own locators,
+    in numba's order (NUMBA_CACHE_DIR, a writable ``__pycache__`` beside the source, the
+    user-wide cache directory), so the stamp lives beside the very files it vouches for and a
+    directory numba cannot write is never touched; None if numba has nowhere to cache."""
+    from numba.core import caching
+
+    for locator_class in (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                          caching.UserWideCacheLocator):
+        locator = locator_class.from_function(_cache_directory, str(source))
+        if locator is not None:
+            return Path(locator.get_cache_path())
+    return None
 
 
 def drop_stale(module_file: str, sources: Sequence[str | Path]) -> None:
-    """Remove the numba caches of ``module_file`` and ``sources`` unless the cache of
-    ``module_file`` was made from these very sources (their contents' digest, kept beside
-    the cache). Never fails: without a writable cache directory numba compiles in memory."""
-    module = Path(module_file)
-    files = [module, *(Path(s) for s in sources)]
+    """Remove the numba caches of ``module_file`` unless they were made from these very
+    sources (``module_file`` and ``sources``: their contents' digest, kept beside the cache).
+    Never fails: without a writable cache directory numba compiles in memory."""
+    module = Path(module_file).resolve()
     digest = hashlib.sha256()
-    for path in files:
+    for path in [module, *(Path(s) for s in sources)]:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
-    stamp = module.parent / "__pycache__" / f"{module.stem}{STAMP_SUFFIX}"
+    directory = _cache_directory(module)
+    if directory is None:
+        return
+    stamp = directory / f"{module.stem}{STAMP_SUFFIX}"
     try:
         if stamp.read_text() == digest.hexdigest():
             return
     except OSError:
         pass
     try:
-        for cached in _cache_files(module):
+        for cached in directory.glob(f"{module.stem}.*.nb[ic]"):
             cached.unlink(missing_ok=True)
-        stamp.parent.mkdir(exist_ok=True)
         stamp.write_text(digest.hexdigest())
     except OSError:
         return
