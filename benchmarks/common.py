@@ -3,34 +3,25 @@ by the stack's PD (the anchor of the offline speed figures)."""
 
 from __future__ import annotations
 
-import fcntl
 import os
 import time
 from pathlib import Path
 from typing import IO, Any
 
 from rrrobot_gaits.controller import GaitController
-
-DOMAIN_LOCKS = Path(os.environ.get("TMPDIR", "/tmp")) / "rrrobot-ros-domains"
-"""The same lock files as tests/conftest.py: a benchmark never shares a domain with a test."""
+from rrrobot_msgs_py import domains
 
 
 def claim_domain() -> IO[str]:
-    """Lock the first free ROS domain (1..101), put it and localhost discovery in os.environ,
-    and return the lock's file, to keep open as long as the benchmark runs."""
-    DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
-    for domain in range(1, 102):
-        handle = (DOMAIN_LOCKS / f"{domain}.lock").open("a")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        os.environ["ROS_DOMAIN_ID"] = str(domain)
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        os.environ.pop("ROS_LOCALHOST_ONLY", None)
-        return handle
-    raise SystemExit("every ROS domain 1..101 is held by a concurrent run")
+    """Lock a ROS domain no concurrent test or benchmark holds (rrrobot_msgs_py.domains), put
+    it and localhost discovery in os.environ, and return the lock's file, to keep open as
+    long as the benchmark runs."""
+    try:
+        domain, handle = domains.claim_domain()
+    except domains.NoFreeDomainError as exc:
+        raise SystemExit(str(exc)) from exc
+    domains.isolate(os.environ, domain)
+    return handle
 
 
 def rss_mib(pid: int) -> float | None:

@@ -6,7 +6,6 @@ started is stopped when it ends (SIGINT, then SIGKILL after a grace period).
 
 from __future__ import annotations
 
-import fcntl
 import os
 import signal
 import subprocess
@@ -18,40 +17,25 @@ from typing import Any
 
 import pytest
 
-DOMAIN_LOCKS = Path(os.environ.get("TMPDIR", "/tmp")) / "rrrobot-ros-domains"
-DOMAINS = range(1, 102)
-"""ROS 2 domain IDs 1..101: clear of the default 0, and all safe for localhost discovery."""
+from rrrobot_msgs_py import domains
 
 
 @pytest.fixture
 def ros_domain() -> Iterator[int]:
-    """A DDS domain no concurrent test run on this machine holds: the first whose lock file
-    this process can lock exclusively. The lock lives as long as the test, and the kernel
-    drops it if the process dies, so nothing is ever left claimed."""
-    DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
-    for domain in DOMAINS:
-        handle = (DOMAIN_LOCKS / f"{domain}.lock").open("a")
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            handle.close()
-            continue
-        try:
-            yield domain
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-            handle.close()
-        return
-    raise RuntimeError(f"every ROS domain in {DOMAINS} is held by a concurrent test run")
+    """A DDS domain no concurrent test run or benchmark on this machine holds
+    (:mod:`rrrobot_msgs_py.domains`), for as long as the test lasts."""
+    domain, handle = domains.claim_domain()
+    try:
+        yield domain
+    finally:
+        handle.close()
 
 
 @pytest.fixture
 def ros_env(monkeypatch: pytest.MonkeyPatch, ros_domain: int) -> dict[str, str]:
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # for the in-process client
     env = dict(os.environ)
-    env["ROS_DOMAIN_ID"] = str(ros_domain)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.pop("ROS_LOCALHOST_ONLY", None)
+    domains.isolate(env, ros_domain)
     return env
 
 
