@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from rrrobot_msgs_py.names import PINNED_MODELS
+from rrrobot_msgs_py.names import MODEL_NAMES, PINNED_MODELS
 from rrrobot_sim.actuator import LegDrive
 from rrrobot_sim.models import Model
+from rrrobot_sim.rolling import RollingModel
 from rrrobot_sim.simulation import NANOSECONDS, DivergenceError, Simulation
 
 STEP_NS = 5_000_000
@@ -36,14 +37,17 @@ def test_torque_speed_band() -> None:
     assert drive.limit(3.0) == 1.0 and drive.limit(-3.0) == -1.0
 
 
-@pytest.mark.parametrize("name", PINNED_MODELS)
+@pytest.mark.parametrize("name", MODEL_NAMES)
 def test_generated_drive_matches_the_readable_model(name: str) -> None:
     """The drive inlined in the generated RK4 equals LegDrive's methods applied step by step."""
     drive = LegDrive(torque_limit=0.8, max_speed=6.0, damping=0.002, coulomb=0.01)
-    model = Model(name)
+    model: Model | RollingModel = RollingModel() if name == "rolling" else Model(name)
     inertia = model.parameters.leg_inertia
     h, steps = 1e-3, 400
-    x0 = [0.0] * model.body_dof + [0.3, 1.2] + [0.0] * model.dof
+    if isinstance(model, RollingModel):
+        x0 = list(model.rest_state((0.3, 1.2)))
+    else:
+        x0 = [0.0] * model.body_dof + [0.3, 1.2] + [0.0] * model.dof
     x0[-2], x0[-1] = 5.5, -0.2  # one leg near its no-load speed, one slow (Coulomb near rest)
     fast, d1, d2 = model.rk4_steps(x0, 0.8, 0.05, h, steps, drive.torque_limit, drive.max_speed,
                                    drive.damping, drive.coulomb, drive.smoothing_speed(h, inertia))
@@ -52,7 +56,7 @@ def test_generated_drive_matches_the_readable_model(name: str) -> None:
     for _ in range(steps):
         applied = []
         for leg, command in enumerate((0.8, 0.05)):
-            speed = x[model.dof + model.body_dof + leg]
+            speed = x[len(x) - 2 + leg]  # every model's state ends with the two leg rates
             torque = drive.motor_torque(command, speed)
             delivered[leg] += torque
             applied.append(torque + drive.friction(speed, h, inertia))

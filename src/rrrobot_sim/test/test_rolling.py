@@ -109,32 +109,6 @@ def test_compiled_kernel_matches_reference() -> None:
     np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
 
-def test_generated_drive_matches_the_readable_model() -> None:
-    """The motor band and friction inlined in the rolling RK4 equal LegDrive's methods."""
-    from rrrobot_sim.actuator import LegDrive
-
-    drive = LegDrive(torque_limit=0.8, max_speed=6.0, damping=0.002, coulomb=0.01)
-    model = RollingModel()
-    inertia = model.parameters.leg_inertia
-    h, steps = 1e-3, 300
-    x0 = list(model.rest_state((0.3, 1.2)))
-    x0[-2], x0[-1] = 5.5, -0.2  # one leg near its no-load speed, one slow (Coulomb near rest)
-    fast, d1, d2 = model.rk4_steps(x0, 0.8, 0.05, h, steps, drive.torque_limit, drive.max_speed,
-                                   drive.damping, drive.coulomb, drive.smoothing_speed(h, inertia))
-    x = tuple(x0)
-    delivered = [0.0, 0.0]
-    for _ in range(steps):
-        applied = []
-        for leg, command in enumerate((0.8, 0.05)):
-            speed = model.legs(x[7:])[leg]
-            torque = drive.motor_torque(command, speed)
-            delivered[leg] += torque
-            applied.append(torque + drive.friction(speed, h, inertia))
-        x = model.integrate(x, applied[0], applied[1], h, 1)
-    np.testing.assert_allclose(fast, x, rtol=1e-12, atol=1e-12)
-    np.testing.assert_allclose((d1, d2), delivered, rtol=1e-12)
-
-
 @pytest.mark.parametrize("start", ["passive legs", "tilted", "spinning"])
 def test_energy_conserved_without_torque_or_damping(start: str) -> None:
     model = RollingModel()
