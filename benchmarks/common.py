@@ -24,6 +24,24 @@ def claim_domain() -> IO[str]:
     return handle
 
 
+MJCF_TINY = 1e-10
+"""Mass and inertia MuJoCo needs where the model has none (a point mass, a massless frame)."""
+
+
+def mjcf_legs(hip_offset: float, leg_length: float, leg_mass: float) -> str:
+    """The two legs in MJCF: hinges at y = +-``hip_offset`` about -y, point masses at
+    ``leg_length`` (the joint angle phi_i of the stack, leg 1 on the left)."""
+    legs = ""
+    for name, side in (("leg1", 1), ("leg2", -1)):
+        legs += f"""
+        <body name="{name}" pos="0 {side * hip_offset} 0">
+          <joint name="{name}_joint" type="hinge" axis="0 -1 0"/>
+          <inertial pos="{leg_length} 0 0" mass="{leg_mass}"
+                    diaginertia="{MJCF_TINY} {MJCF_TINY} {MJCF_TINY}"/>
+        </body>"""
+    return legs
+
+
 def rss_mib(pid: int) -> float | None:
     """Resident memory of ``pid`` in MiB (None once it has gone)."""
     try:

@@ -32,7 +32,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import mujoco_closed_loop
+from common import MJCF_TINY, mjcf_legs, mujoco_closed_loop
 
 from rrrobot_bags import BagWriter
 from rrrobot_bringup import closed_loop
@@ -58,22 +58,15 @@ def config() -> RunConfig:
 
 def mjcf(p: RobotParameters, actuators: str) -> str:
     """RRRobot's roll-yaw model in MJCF: world -yaw-> frame -roll-> body -phi_i-> legs."""
-    tiny = 1e-10
     body_inertia = 2 * p.body_mass * p.hip_offset**2
-    legs = ""
-    for name, side in (("leg1", 1), ("leg2", -1)):
-        legs += f"""
-        <body name="{name}" pos="0 {side * p.hip_offset} 0">
-          <joint name="{name}_joint" type="hinge" axis="0 -1 0"/>
-          <inertial pos="{p.leg_length} 0 0" mass="{p.leg_mass}" diaginertia="{tiny} {tiny} {tiny}"/>
-        </body>"""
+    legs = mjcf_legs(p.hip_offset, p.leg_length, p.leg_mass)
     return f"""
 <mujoco model="rrrobot_roll_yaw">
   <option timestep="0.001" integrator="RK4" gravity="0 0 0"/>
   <worldbody>
     <body name="yaw_frame">
       <joint name="yaw" type="hinge" axis="0 0 1" damping="{p.yaw_damping}"/>
-      <inertial pos="0 0 0" mass="{tiny}" diaginertia="{tiny} {tiny} {tiny}"/>
+      <inertial pos="0 0 0" mass="{MJCF_TINY}" diaginertia="{MJCF_TINY} {MJCF_TINY} {MJCF_TINY}"/>
       <body name="body">
         <joint name="roll" type="hinge" axis="1 0 0" damping="{p.roll_damping}"/>
         <inertial pos="0 0 0" mass="{3 * p.body_mass}"

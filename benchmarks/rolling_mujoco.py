@@ -21,7 +21,7 @@ import argparse
 import math
 
 import numpy as np
-from common import mujoco_closed_loop
+from common import mjcf_legs, mujoco_closed_loop
 
 from rrrobot_bringup.config import RunConfig
 from rrrobot_bringup.offline import run_offline
@@ -57,15 +57,8 @@ def body_inertial(p: RollingParameters) -> tuple[float, list[float], list[float]
 
 def mjcf(p: RollingParameters, timeconst: float, timestep: float) -> str:
     r = p.robot
-    tiny = 1e-10
     mass, com, full = body_inertial(p)
-    legs = ""
-    for name, side in (("leg1", 1), ("leg2", -1)):
-        legs += f"""
-      <body name="{name}" pos="0 {side * r.hip_offset} 0">
-        <joint name="{name}_joint" type="hinge" axis="0 -1 0"/>
-        <inertial pos="{r.leg_length} 0 0" mass="{r.leg_mass}" diaginertia="{tiny} {tiny} {tiny}"/>
-      </body>"""
+    legs = mjcf_legs(r.hip_offset, r.leg_length, r.leg_mass)
     return f"""
 <mujoco model="rrrobot_rolling">
   <option timestep="{timestep}" integrator="RK4" gravity="0 0 {-p.gravity}" cone="elliptic"
